@@ -1,0 +1,1 @@
+# Example configs are data; tests run them.

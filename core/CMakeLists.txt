@@ -1,0 +1,29 @@
+add_library(kincal SHARED
+  src/chain.cpp
+  src/model.cpp
+  src/registry.cpp
+)
+add_library(kincal::core ALIAS kincal)
+target_include_directories(kincal PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# Public headers include Eigen, nlohmann/json and Boost (config, DLL alias): PUBLIC.
+target_link_libraries(kincal
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json Boost::headers
+  PRIVATE kincal_warnings ${CMAKE_DL_LIBS})
+target_compile_definitions(kincal PRIVATE
+  BOOST_DLL_USE_STD_FS
+  KINCAL_BUILD_PLUGIN_DIR="${KINCAL_PLUGIN_OUTPUT_DIR}"
+  KINCAL_INSTALL_PLUGIN_DIR="${KINCAL_INSTALL_PLUGIN_DIR}"
+  KINCAL_VERSION="${PROJECT_VERSION}")
+set_target_properties(kincal PROPERTIES
+  OUTPUT_NAME kincal
+  VERSION ${PROJECT_VERSION}
+  SOVERSION ${PROJECT_VERSION_MAJOR}
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+add_executable(kincal_cli src/cli/main.cpp src/cli/commands.cpp)
+set_target_properties(kincal_cli PROPERTIES OUTPUT_NAME kincal RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
+  INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+target_link_libraries(kincal_cli PRIVATE kincal Boost::program_options kincal_warnings)
+target_compile_definitions(kincal_cli PRIVATE KINCAL_VERSION="${PROJECT_VERSION}")

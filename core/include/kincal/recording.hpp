@@ -1,0 +1,76 @@
+/// @file
+/// What a sensor delivers: touches (known points touched with the club's contact point, with the
+/// joint angles measured there) and swings (joint angles over time), in the model's joints.
+#pragma once
+
+#include <Eigen/Core>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace kincal {
+
+/// One touch: the subject holds the club's contact point still on a known rig point.
+struct Touch {
+  std::string id;                    ///< touch id in the session, e.g. "I1", "C3"
+  std::string point;                 ///< rig point id, e.g. "P2"
+  Eigen::Vector3d target_mm = Eigen::Vector3d::Zero();  ///< the point's position in the base frame, mm
+  Eigen::VectorXd q;                 ///< joint angles (rad): the mean over the still window, size dof
+  Eigen::VectorXd q_spread;          ///< their standard deviation over the window (rad); empty when unknown
+  double t_s = 0.0;                  ///< centre of the still window, s
+  double t_start_s = 0.0;            ///< still window start, s
+  double t_end_s = 0.0;              ///< still window end, s
+  double position_sigma_mm = 0.0;    ///< touch imprecision (1σ per axis, mm); 0 when unknown
+  bool wrist_at_home = false;        ///< made with the wrist held at home (the four-DOF model's assumption)
+  std::vector<std::string> flags;    ///< quality flags, e.g. "saturated"
+};
+
+/// One swing: joint angles sampled over time.
+struct Swing {
+  std::string id;                    ///< e.g. "swing1"
+  Eigen::VectorXd t_s;               ///< sample times, s (N)
+  Eigen::MatrixXd q;                 ///< joint angles, rad (N × dof), row-major meaning: one row per sample
+  std::vector<unsigned char> saturated;  ///< per sample: 1 when any channel saturated (N or empty)
+  std::optional<int> impact_marker;  ///< sample index of an impact marker, when the recording has one
+};
+
+/// The known truth of a simulated session (absent for real recordings).
+struct Truth {
+  std::map<std::string, double> lengths_mm;   ///< body parameters by name
+  Eigen::VectorXd joint_offsets_rad;          ///< gyro mounting offsets as joint zero offsets (may be empty)
+  Eigen::VectorXd joint_scales;               ///< effective angle scale factors (may be empty)
+  std::map<std::string, Eigen::VectorXd> touch_q;  ///< true posture at each touch, by touch id
+  std::map<std::string, Eigen::MatrixXd> swing_q;  ///< true joint angles of each swing (N × dof)
+  std::map<std::string, Eigen::MatrixXd> swing_club_head_mm;  ///< true club-head path (N × 3)
+};
+
+/// A source file a recording was read from, for provenance.
+struct SourceFile {
+  std::string path;
+  std::string sha256;  ///< hex digest of the file's bytes
+};
+
+/// Everything a sensor plugin delivers for one session.
+struct Recording {
+  std::string session;                   ///< session name or path
+  std::string subject;                   ///< subject id
+  std::string model;                     ///< the model whose joints `q` refers to, e.g. "dh6"
+  std::vector<std::string> joint_names;  ///< size dof
+  std::vector<Touch> touches;
+  std::vector<Swing> swings;
+  std::optional<Eigen::Vector3d> ball_mm;  ///< ball position in the base frame, mm
+  std::vector<std::string> flags;          ///< session-level quality flags
+  std::vector<SourceFile> files;           ///< files read
+  std::optional<Truth> truth;              ///< known truth, for simulated sessions
+
+  /// The touch with this id, or nullptr.
+  const Touch* findTouch(const std::string& id) const {
+    for (const auto& t : touches) {
+      if (t.id == id) return &t;
+    }
+    return nullptr;
+  }
+};
+
+}  // namespace kincal

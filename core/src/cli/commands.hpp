@@ -1,0 +1,25 @@
+// The subcommands of the `kincal` command line. Each takes its own arguments (after the
+// subcommand's name) and returns the exit code; errors are thrown and mapped in main.cpp.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace kincal::cli {
+
+/// Exit codes: 0 success, 2 bad usage or input, 3 not identifiable / not converged.
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitBadInput = 2;
+inline constexpr int kExitNotIdentifiable = 3;
+
+/// Thrown for bad command-line usage; main prints it with the subcommand's usage line.
+struct UsageError {
+  std::string message;
+};
+
+using Args = std::vector<std::string>;
+
+int pluginsCommand(const Args& args);
+int fkCommand(const Args& args);
+
+}  // namespace kincal::cli

@@ -1,0 +1,86 @@
+// kincal: the command-line front end.
+#include <boost/program_options/errors.hpp>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+#include "kincal/error.hpp"
+
+namespace {
+
+struct Command {
+  const char* name;
+  const char* usage;
+  const char* summary;
+  int (*run)(const kincal::cli::Args&);
+};
+
+const Command kCommands[] = {
+    {"plugins", "kincal plugins [--json] [--plugin-dir DIR]...", "list the model, solver and sensor plugins found",
+     kincal::cli::pluginsCommand},
+    {"fk", "kincal fk --model NAME --q Q1,Q2,... [--param NAME=VALUE]... [--table FILE] [--json]",
+     "forward kinematics: the end transform and every joint origin (mm, rad)", kincal::cli::fkCommand},
+};
+
+void printHelp(std::ostream& out) {
+  out << "kincal " KINCAL_VERSION " - body kinematics from gyro sensors\n\n"
+      << "usage: kincal COMMAND [OPTIONS]\n"
+      << "       kincal --version | --help\n"
+      << "       kincal COMMAND --help\n\ncommands:\n";
+  for (const auto& c : kCommands) {
+    out << "  " << c.name << std::string(10 - std::string(c.name).size(), ' ') << c.summary << "\n";
+  }
+  out << "\nexit codes: 0 success, 2 bad usage or input, 3 not identifiable or not converged\n"
+      << "plugins are searched in the build's plugin folder, then KINCAL_PLUGIN_PATH (colon-separated)\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  if (args.empty()) {
+    printHelp(std::cerr);
+    return kincal::cli::kExitBadInput;
+  }
+  const std::string first = args.front();
+  if (first == "--version" || first == "-V") {
+    std::cout << "kincal " KINCAL_VERSION "\n";
+    return 0;
+  }
+  if (first == "--help" || first == "-h" || first == "help") {
+    printHelp(std::cout);
+    return 0;
+  }
+  for (const auto& c : kCommands) {
+    if (first != c.name) continue;
+    const kincal::cli::Args rest(args.begin() + 1, args.end());
+    try {
+      return c.run(rest);
+    } catch (const kincal::cli::UsageError& e) {
+      std::cerr << "kincal " << c.name << ": " << e.message << "\nusage: " << c.usage << "\n";
+      return kincal::cli::kExitBadInput;
+    } catch (const boost::program_options::error& e) {
+      std::cerr << "kincal " << c.name << ": " << e.what() << "\nusage: " << c.usage << "\n";
+      return kincal::cli::kExitBadInput;
+    } catch (const kincal::IdentifiabilityError& e) {
+      std::cerr << "kincal " << c.name << ": " << e.what() << "\n";
+      return kincal::cli::kExitNotIdentifiable;
+    } catch (const kincal::Error& e) {
+      std::cerr << "kincal " << c.name << ": " << e.what() << "\n";
+      return kincal::cli::kExitBadInput;
+    } catch (const nlohmann::json::exception& e) {
+      std::cerr << "kincal " << c.name << ": " << e.what() << "\n";
+      return kincal::cli::kExitBadInput;
+    } catch (const std::exception& e) {
+      std::cerr << "kincal " << c.name << ": internal error: " << e.what() << "\n";
+      return 1;
+    }
+  }
+  std::cerr << "kincal: unknown command \"" << first << "\"; known:";
+  for (const auto& c : kCommands) std::cerr << " " << c.name;
+  std::cerr << " (hint: kincal --help)\n";
+  return kincal::cli::kExitBadInput;
+}

@@ -1,0 +1,1 @@
+# Sensor plugins arrive with the sensors issue.

@@ -1,0 +1,1 @@
+# Solver plugins arrive with the estimation issue.
