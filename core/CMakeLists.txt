@@ -1,8 +1,7 @@
-add_library(kincal SHARED
-  src/chain.cpp
-  src/model.cpp
-  src/registry.cpp
-)
+# Every source in src/ belongs to the core library; src/cli/ is the command line.
+file(GLOB KINCAL_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+file(GLOB KINCAL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/*.cpp)
+add_library(kincal SHARED ${KINCAL_CORE_SOURCES})
 add_library(kincal::core ALIAS kincal)
 target_include_directories(kincal PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
@@ -22,7 +21,7 @@ set_target_properties(kincal PROPERTIES
   SOVERSION ${PROJECT_VERSION_MAJOR}
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
-add_executable(kincal_cli src/cli/main.cpp src/cli/commands.cpp)
+add_executable(kincal_cli ${KINCAL_CLI_SOURCES})
 set_target_properties(kincal_cli PROPERTIES OUTPUT_NAME kincal RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
   INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_link_libraries(kincal_cli PRIVATE kincal Boost::program_options kincal_warnings)

@@ -61,9 +61,14 @@ std::string ModelDescription::parameterList() const {
 }
 
 void ModelDescription::validate(const std::string& where) const {
+  const std::vector<std::string> found = problems();
+  if (!found.empty()) throw InputError(joinProblems(where, found));
+}
+
+std::vector<std::string> ModelDescription::problems() const {
   std::vector<std::string> problems;
   if (name.empty()) problems.push_back("/name: must not be empty");
-  if (joints.empty()) problems.push_back("/joints: a model needs at least one joint");
+  if (joints.empty()) problems.push_back("/joints: missing or empty (expected an array of DH rows)");
   std::set<std::string> seen;
   for (std::size_t i = 0; i < parameters.size(); ++i) {
     const BodyParameter& p = parameters[i];
@@ -112,7 +117,7 @@ void ModelDescription::validate(const std::string& where) const {
   if (!start_posture.empty() && static_cast<int>(start_posture.size()) != dof()) {
     problems.push_back(format("/start_posture: expected %d values, got %zu", dof(), start_posture.size()));
   }
-  if (!problems.empty()) throw InputError(joinProblems(where, problems));
+  return problems;
 }
 
 Eigen::Vector3d jointAxisInLink(const ModelDescription& model, int joint) {
@@ -323,9 +328,9 @@ ModelDescription modelDescriptionFromJson(const json& j, const std::string& wher
       }
     }
   }
-  if (!j.contains("joints") || !j["joints"].is_array()) {
-    r.problems.push_back("/joints: missing (expected an array of DH rows)");
-  } else {
+  if (j.contains("joints") && !j["joints"].is_array()) {
+    r.problems.push_back("/joints: expected an array of DH rows, got " + j["joints"].dump());
+  } else if (j.contains("joints")) {
     for (std::size_t k = 0; k < j["joints"].size(); ++k) {
       const json& row = j["joints"][k];
       const std::string at = format("/joints/%zu", k);
@@ -404,12 +409,10 @@ ModelDescription modelDescriptionFromJson(const json& j, const std::string& wher
       }
     }
   }
+  // Consistency problems too, in one list. Fields that failed to parse hold valid fallbacks, so
+  // they add no spurious follow-ups.
+  for (auto& p : model.problems()) r.problems.push_back(std::move(p));
   if (!r.problems.empty()) throw ConfigError(joinProblems(where, r.problems));
-  try {
-    model.validate(where);
-  } catch (const InputError& e) {
-    throw ConfigError(e.what());
-  }
   return model;
 }
 

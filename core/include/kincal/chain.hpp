@@ -126,10 +126,10 @@ void parameterJacobian(const Chain& chain, const ChainData& data, Eigen::Ref<Eig
 
 /// Options of the position inverse kinematics.
 struct IkOptions {
-  int max_iterations = 200;         ///< per start posture
+  int max_iterations = 500;         ///< per start posture
   double tolerance_mm = 1e-9;       ///< success when |target − end| is below this
   bool respect_limits = true;       ///< keep q inside the model's ranges of motion
-  int restarts = 24;                ///< further start postures tried (deterministic) when the first fails
+  int restarts = 64;                ///< further start postures tried (deterministic) when the first fails
   unsigned seed = 20110101u;        ///< seed of the restart postures
 };
 

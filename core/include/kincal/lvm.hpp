@@ -9,8 +9,8 @@
 /// - column-name row only (the file starts with `X_Value …`);
 /// - no header at all (the file starts with numeric rows);
 /// - `Separator` Tab or Comma, `Decimal_Separator` `.` or `,` (absent: `.`, or
-///   LvmOptions::default_decimal_separator), `X_Columns` One / No / Multi, `Multi_Headings` Yes / No,
-///   CRLF / LF / CR line ends, a last line with or without a newline, a UTF-8 byte-order mark,
+///   LvmOptions::default_decimal_separator), `X_Columns` One / No / Multi, `Multi_Headings` Yes /
+///   No, CRLF / LF / CR line ends, a last line with or without a newline, a UTF-8 byte-order mark,
 ///   `***Start_Special***` … `***End_Special***` blocks (skipped), a second file header appended
 ///   later (must repeat the first one's Separator, Decimal_Separator and X_Columns).
 ///
@@ -31,8 +31,8 @@
 ///   with Multi each channel's own X column precedes it and is copied into its `x`.
 ///   Without a file header: a column row with one leading `X_Value` is One, or No when that column
 ///   is empty in every row; one `X_Value` before every channel is Multi; bare numeric rows are all
-///   channels (`X_Columns` "No", names "Untitled", "Untitled 1", …), except that a first column that
-///   is empty in every row is taken as the empty `X_Value` column of an `X_Columns No` file.
+///   channels (`X_Columns` "No", names "Untitled", "Untitled 1", …), except that a first column
+///   that is empty in every row is taken as the empty `X_Value` column of an `X_Columns No` file.
 /// - **Row length**: LabVIEW writes empty cells for channels with fewer samples and omits an
 ///   empty Comment, so a row with fewer cells than columns is padded with empty cells (NaN).
 ///   Truncated, and refused, are: a row without any separator where two or more cells were

@@ -76,6 +76,8 @@ struct ModelDescription {
   int parameterIndex(const std::string& name_or_alias) const;
   /// Comma-separated parameter names, for messages.
   std::string parameterList() const;
+  /// Every consistency problem, each starting with its JSON pointer in the dh_table format.
+  std::vector<std::string> problems() const;
   /// Checks the description's consistency; throws InputError naming `where` and every problem.
   void validate(const std::string& where) const;
 };

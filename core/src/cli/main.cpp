@@ -23,6 +23,10 @@ const Command kCommands[] = {
      kincal::cli::pluginsCommand},
     {"fk", "kincal fk --model NAME --q Q1,Q2,... [--param NAME=VALUE]... [--table FILE] [--json]",
      "forward kinematics: the end transform and every joint origin (mm, rad)", kincal::cli::fkCommand},
+    {"simulate", "kincal simulate CONFIG -o DIR [--force] [--only ID]... [--plugin-dir DIR]...",
+     "simulate sessions of virtual subjects with known truth", kincal::cli::simulateCommand},
+    {"read-sensor", "kincal read-sensor FILE [--json | --csv]", "show what kincal reads from a .lvm or CSV sensor file",
+     kincal::cli::readSensorCommand},
 };
 
 void printHelp(std::ostream& out) {

@@ -1,0 +1,34 @@
+# kincal: the two set-up commands are `make demo` and `make test`.
+BUILD_DIR ?= build
+PRESET    ?= default
+JOBS      ?= 2
+
+.PHONY: all deps configure build demo test bench asan clean
+
+all: build
+
+deps:
+	@./scripts/install-deps.sh
+
+configure: deps
+	@cmake --preset $(PRESET) >/dev/null
+
+build: configure
+	@cmake --build --preset $(PRESET) -j$(JOBS)
+
+# The main job on the shipped sample data.
+demo: build
+	@./scripts/demo.sh $(BUILD_DIR)
+
+# The whole test suite.
+test: build
+	@ctest --preset $(PRESET) -j$(JOBS)
+
+bench: deps
+	@cmake --preset bench >/dev/null && cmake --build --preset bench -j$(JOBS) && ./scripts/bench.sh build-bench
+
+asan: deps
+	@cmake --preset asan >/dev/null && cmake --build --preset asan -j$(JOBS) && ctest --preset asan -j$(JOBS)
+
+clean:
+	rm -rf $(BUILD_DIR) build-asan build-bench

@@ -1,0 +1,45 @@
+find_package(doctest REQUIRED)
+find_package(orocos_kdl REQUIRED)
+
+# One doctest main for every unit-test executable.
+add_library(kincal_doctest_main STATIC doctest_main.cpp)
+target_link_libraries(kincal_doctest_main PUBLIC doctest::doctest)
+
+# kincal_add_test(NAME SOURCES... [LIBRARIES ...]): a doctest executable registered with ctest.
+function(kincal_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBRARIES" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES} ${ARG_UNPARSED_ARGUMENTS})
+  target_link_libraries(${name} PRIVATE kincal::core kincal_doctest_main kincal_warnings ${ARG_LIBRARIES})
+  target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    KINCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    KINCAL_BINARY_DIR="${CMAKE_BINARY_DIR}"
+    KINCAL_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
+    KINCAL_TEST_PLUGIN_DIR="${CMAKE_BINARY_DIR}/test_plugins"
+    KINCAL_CLI="$<TARGET_FILE:kincal_cli>")
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES ENVIRONMENT "KINCAL_PLUGIN_PATH=")
+endfunction()
+
+kincal_add_test(test_chain SOURCES test_chain.cpp)
+kincal_add_test(test_kdl SOURCES test_kdl.cpp)
+target_include_directories(test_kdl SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
+target_link_libraries(test_kdl PRIVATE ${orocos_kdl_LIBRARIES})
+kincal_add_test(test_model SOURCES test_model.cpp)
+kincal_add_test(test_registry SOURCES test_registry.cpp)
+add_subdirectory(plugins)
+add_dependencies(test_registry kincal_test_plugins)
+
+# The command line, driven from outside as a user would (Debian's python3, not the one on PATH).
+find_program(KINCAL_SYSTEM_PYTHON /usr/bin/python3 REQUIRED)
+add_test(NAME test_cli COMMAND ${KINCAL_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.py
+         $<TARGET_FILE:kincal_cli>)
+set_tests_properties(test_cli PROPERTIES ENVIRONMENT "KINCAL_PLUGIN_PATH=")
+
+# Later issues add their tests in pieces of their own.
+file(GLOB KINCAL_TEST_PIECES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cmake)
+foreach(piece ${KINCAL_TEST_PIECES})
+  include(${piece})
+endforeach()
+
+kincal_add_test(test_lvm SOURCES test_lvm.cpp)
