@@ -23,6 +23,7 @@ function(kincal_add_plugin kind name)
     PREFIX "lib"
     OUTPUT_NAME kincal_${kind}_${name}
     LIBRARY_OUTPUT_DIRECTORY ${ARG_OUTPUT_DIR}
+    INSTALL_RPATH "$ORIGIN/../.."
     CXX_VISIBILITY_PRESET hidden
     VISIBILITY_INLINES_HIDDEN ON)
   target_compile_definitions(${target} PRIVATE BOOST_DLL_USE_STD_FS)

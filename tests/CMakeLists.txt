@@ -43,3 +43,8 @@ foreach(piece ${KINCAL_TEST_PIECES})
 endforeach()
 
 kincal_add_test(test_lvm SOURCES test_lvm.cpp)
+
+# cmake --install, then an out-of-tree plugin built with find_package(kincal) and loaded.
+add_test(NAME test_install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${CMAKE_SOURCE_DIR}
+         ${CMAKE_BINARY_DIR})
+set_tests_properties(test_install PROPERTIES ENVIRONMENT "KINCAL_PLUGIN_PATH=" RUN_SERIAL ON)

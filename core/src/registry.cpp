@@ -14,8 +14,8 @@
 #ifndef KINCAL_BUILD_PLUGIN_DIR
 #define KINCAL_BUILD_PLUGIN_DIR ""
 #endif
-#ifndef KINCAL_INSTALL_PLUGIN_DIR
-#define KINCAL_INSTALL_PLUGIN_DIR "lib/kincal/plugins"
+#ifndef KINCAL_BUILD_LIB_DIR
+#define KINCAL_BUILD_LIB_DIR ""
 #endif
 
 namespace kincal {
@@ -86,14 +86,16 @@ PluginRegistry::~PluginRegistry() {
 
 std::vector<std::filesystem::path> PluginRegistry::defaultSearchPath() {
   std::vector<std::filesystem::path> path;
-  const std::filesystem::path build_dir = KINCAL_BUILD_PLUGIN_DIR;
   std::error_code ec;
-  if (!build_dir.empty() && std::filesystem::is_directory(build_dir, ec)) {
-    path.push_back(build_dir);
+  // This code runs in libkincal.so: in the build tree its plugins are the build's plugin folder;
+  // installed (<prefix>/lib/libkincal.so) they are <prefix>/lib/kincal/plugins.
+  const std::filesystem::path library_dir =
+      std::filesystem::weakly_canonical(boost::dll::this_line_location(), ec).parent_path();
+  const std::filesystem::path build_lib = KINCAL_BUILD_LIB_DIR;
+  if (std::filesystem::equivalent(library_dir, build_lib, ec)) {
+    path.emplace_back(KINCAL_BUILD_PLUGIN_DIR);
   } else {
-    // Installed layout: <prefix>/bin/kincal and <prefix>/lib/kincal/plugins.
-    const auto here = boost::dll::this_line_location();
-    const auto installed = here.parent_path().parent_path() / KINCAL_INSTALL_PLUGIN_DIR;
+    const auto installed = library_dir / "kincal" / "plugins";
     if (std::filesystem::is_directory(installed, ec)) path.push_back(installed);
   }
   if (const char* env = std::getenv("KINCAL_PLUGIN_PATH")) {

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs the build into a temporary prefix, builds examples/elbow_model out of tree against it
+# with find_package(kincal), and checks that the installed kincal loads the shipped plugins and the
+# example plugin. Usage: test_install.sh SOURCE_DIR BUILD_DIR
+set -euo pipefail
+src=$1
+build=$2
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+cmake --install "$build" --prefix "$work/prefix" >/dev/null
+cmake -S "$src/examples/elbow_model" -B "$work/example" -DCMAKE_PREFIX_PATH="$work/prefix" \
+  -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build "$work/example" >/dev/null
+kincal="$work/prefix/bin/kincal"
+listing=$(KINCAL_PLUGIN_PATH="$work/example" "$kincal" plugins --json)
+fail=0
+for name in dh12 dh11 dh6 dh4 dh_table elbow; do
+  if ! grep -q "\"name\": \"$name\"" <<<"$listing"; then
+    echo "FAIL: plugin $name not listed by the installed kincal"; fail=1
+  fi
+done
+if ! grep -q "\"file\": \"$work/prefix/lib/kincal/plugins/libkincal_model_dh6.so\"" <<<"$listing"; then
+  echo "FAIL: the installed kincal did not load its installed plugins"; echo "$listing"; fail=1
+fi
+# The example's forward kinematics: both links stretched along x at q = 0, folded at the elbow.
+out=$(KINCAL_PLUGIN_PATH="$work/example" "$kincal" fk --model elbow --q 0,1.5707963267948966 --json)
+if ! grep -q '"end":{"position":\[330.0,340.0,0.0\]' <<<"$out"; then
+  echo "FAIL: elbow fk: $out"; fail=1
+fi
+test -f "$work/prefix/include/kincal/chain.hpp" || { echo "FAIL: headers not installed"; fail=1; }
+if [ $fail -eq 0 ]; then echo "4 passed, 0 failed"; else exit 1; fi
