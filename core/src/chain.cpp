@@ -139,39 +139,43 @@ ChainData::ChainData(const Chain& chain)
 void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<const Eigen::VectorXd>& q) {
   assert(q.size() == chain.dof_);
   assert(static_cast<int>(data.base_T.size()) == chain.rows_ + 1);
-  // Columns of the previous frame: r0 = x, r1 = y, r2 = z, p = origin.
-  const Affine34* prev = &data.base_T[0];
+  // The previous frame lives in registers: columns x = (x0, x1, x2), y, z and the origin p.
+  // base_T_k = base_T_{k-1}·A_k with x_k = c·x + s·y, u = c·y − s·x, y_k = ca·u + sa·z,
+  // z_k = ca·z − sa·u, p_k = p + d·z + a·x_k: 3×4 affine, no 4×4 product, no allocation.
+  double x0 = 1, x1 = 0, x2 = 0, y0 = 0, y1 = 1, y2 = 0, z0 = 0, z1 = 0, z2 = 1, p0 = 0, p1 = 0, p2 = 0;
+  const double* home = chain.home_.data();
+  const double* cos_home = chain.cos_home_.data();
+  const double* sin_home = chain.sin_home_.data();
+  const double* cos_alpha = chain.cos_alpha_.data();
+  const double* sin_alpha = chain.sin_alpha_.data();
+  const double* d = chain.d_.data();
+  const double* a = chain.a_.data();
+  const int dof = chain.dof_;
   for (int k = 0; k < chain.rows_; ++k) {
-    // theta = home + delta; cos and sin by the angle-addition formula from the home's exact
-    // values, so that q = 0 gives the DH table's exact right angles.
-    double c = chain.cos_home_[k];
-    double s = chain.sin_home_[k];
-    if (k < chain.dof_) {
+    // theta = home + delta; at delta = 0 the home's exact cos and sin, so that q = 0 gives the
+    // DH table's exact right angles.
+    double c = cos_home[k];
+    double s = sin_home[k];
+    if (k < dof) {
       const double qk = chain.frozen_[static_cast<std::size_t>(k)] ? chain.frozen_q_[k] : q[k];
       data.q[k] = qk;
       const double delta = chain.offset_[k] + chain.scale_[k] * qk;
-      data.theta[k] = chain.home_[k] + delta;
-      if (delta != 0.0) {
-        const double cd = std::cos(delta);
-        const double sd = std::sin(delta);
-        const double ch = c;
-        c = ch * cd - s * sd;
-        s = s * cd + ch * sd;
-      }
+      data.theta[k] = home[k] + delta;
+      if (delta != 0.0) ::sincos(home[k] + delta, &s, &c);  // one call for both (glibc)
     }
-    const double ca = chain.cos_alpha_[k];
-    const double sa = chain.sin_alpha_[k];
-    Affine34& T = data.base_T[static_cast<std::size_t>(k) + 1];
-    const auto r0 = prev->col(0);
-    const auto r1 = prev->col(1);
-    const auto r2 = prev->col(2);
-    const Eigen::Vector3d x = c * r0 + s * r1;
-    const Eigen::Vector3d u = c * r1 - s * r0;
-    T.col(0) = x;
-    T.col(1) = ca * u + sa * r2;
-    T.col(2) = ca * r2 - sa * u;
-    T.col(3) = prev->col(3) + chain.d_[k] * r2 + chain.a_[k] * x;
-    prev = &T;
+    const double ca = cos_alpha[k];
+    const double sa = sin_alpha[k];
+    const double nx0 = c * x0 + s * y0, nx1 = c * x1 + s * y1, nx2 = c * x2 + s * y2;
+    const double u0 = c * y0 - s * x0, u1 = c * y1 - s * x1, u2 = c * y2 - s * x2;
+    const double ny0 = ca * u0 + sa * z0, ny1 = ca * u1 + sa * z1, ny2 = ca * u2 + sa * z2;
+    const double nz0 = ca * z0 - sa * u0, nz1 = ca * z1 - sa * u1, nz2 = ca * z2 - sa * u2;
+    p0 += d[k] * z0 + a[k] * nx0;
+    p1 += d[k] * z1 + a[k] * nx1;
+    p2 += d[k] * z2 + a[k] * nx2;
+    x0 = nx0, x1 = nx1, x2 = nx2, y0 = ny0, y1 = ny1, y2 = ny2, z0 = nz0, z1 = nz1, z2 = nz2;
+    double* T = data.base_T[static_cast<std::size_t>(k) + 1].data();  // column-major 3×4
+    T[0] = x0, T[1] = x1, T[2] = x2, T[3] = y0, T[4] = y1, T[5] = y2;
+    T[6] = z0, T[7] = z1, T[8] = z2, T[9] = p0, T[10] = p1, T[11] = p2;
   }
 }
 
