@@ -1,0 +1,74 @@
+/// @file
+/// The mount model: how single-axis gyros on the links of a DH chain see the joint rates.
+///
+/// A gyro on link L (1-based; the link joint L moves, carrying DH frame L) with unit axis u in
+/// frame L measures the absolute angular rate of that link about u:
+///   `omega_g = u · (R_L^T · Σ_{j≤L} z_{j-1} · dtheta_j)`,  `dtheta_j = scale_j · dq_j`,
+/// where z_{j-1} is the rotation axis of joint j in the base frame and R_L the rotation of frame L
+/// (both at the current posture). Stacking all gyros gives `omega = M(q) · dq` with the mount
+/// matrix M (gyros × dof). The simulator uses it forwards; a reader recovers the joint rates from
+/// the gyro rates by solving it at every sample. Subtracting the rates of neighbouring gyros is the
+/// same only when every axis is parallel to the joint axes it spans; in general it is wrong.
+/// Frozen joints contribute nothing (their column is zero).
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "kincal/chain.hpp"
+#include "kincal/model.hpp"
+
+namespace kincal {
+
+/// Fills the mount matrix `M` (mounts.size() × dof, rad/s of gyro per rad/s of joint) at the
+/// posture of the last `forwardKinematics(chain, data, q)` call. Throws InputError when a mount
+/// names a link outside 1..dof or has a non-unit axis, or `M` has the wrong size.
+void mountMatrix(const Chain& chain, const ChainData& data, const std::vector<GyroMount>& mounts,
+                 Eigen::Ref<Eigen::MatrixXd> M);
+
+/// The gyro rates (rad/s, one per mount) for joint rates `dq` (rad/s) at the last posture.
+Eigen::VectorXd gyroRates(const Chain& chain, const ChainData& data, const std::vector<GyroMount>& mounts,
+                          const Eigen::Ref<const Eigen::VectorXd>& dq);
+
+/// Solves `M(q)·dq = omega` by column-pivoted QR at the posture of the last forward-kinematics call
+/// (least squares when there are more gyros than free joints); frozen joints get dq = 0.
+/// Throws InputError naming `where` when the gyros do not determine every free joint's rate
+/// (rank of M below the number of free joints, e.g. a joint no gyro sees).
+Eigen::VectorXd jointRatesFromGyros(const Chain& chain, const ChainData& data,
+                                    const std::vector<GyroMount>& mounts,
+                                    const Eigen::Ref<const Eigen::VectorXd>& omega, const std::string& where);
+
+/// Reusable workspace of the per-sample solve (no allocation per sample after construction).
+class MountSolver {
+ public:
+  /// Checks that the mounts fit the chain (throws InputError naming `where`).
+  MountSolver(const Chain& chain, std::vector<GyroMount> mounts, std::string where);
+  /// Joint rates (rad/s) from gyro rates `omega` (rad/s, one per mount) at posture `q` (rad).
+  /// Throws InputError naming `where` and the posture when M(q) is rank deficient.
+  const Eigen::VectorXd& solve(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& omega);
+  /// Gyro rates (rad/s) for joint rates dq at posture q (the forward model).
+  const Eigen::VectorXd& forward(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& dq);
+  /// Integrates gyro rates into joint angles: `omega` is N × mounts (rad/s) sampled at `t_s` (N,
+  /// increasing); q(t_0) = q0 (size dof). Trapezoidal rule with one predictor and one corrector
+  /// step per sample, so M is evaluated at the posture the rates belong to. Returns N × dof (rad).
+  /// When `rcond` is given it receives, per sample, the reciprocal condition estimate of M at the
+  /// sample's posture (see lastRcond): near 0 the gyros hardly see some joint-rate combination.
+  Eigen::MatrixXd integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Eigen::Ref<const Eigen::MatrixXd>& omega,
+                            const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond = nullptr);
+  /// Reciprocal condition estimate of M at the last solve: min |R_kk| / max |R_kk| of its
+  /// column-pivoted QR over the free joints (1 = well conditioned; 0 = singular).
+  double lastRcond() const { return rcond_; }
+  const std::vector<GyroMount>& mounts() const { return mounts_; }
+
+ private:
+  const Chain& chain_;
+  ChainData data_;
+  std::vector<GyroMount> mounts_;
+  std::string where_;
+  Eigen::MatrixXd M_;
+  Eigen::VectorXd dq_, omega_;
+  double rcond_ = -1.0;
+};
+
+}  // namespace kincal

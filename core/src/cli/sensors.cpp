@@ -1,0 +1,231 @@
+// The sensor subcommands: `kincal simulate CONFIG -o DIR` and `kincal read-sensor FILE`.
+#include <boost/program_options.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "kincal/error.hpp"
+#include "kincal/format.hpp"
+#include "kincal/lvm.hpp"
+#include "kincal/model_plugin.hpp"
+#include "kincal/registry.hpp"
+#include "kincal/sensor_plugin.hpp"
+#include "kincal/session.hpp"
+
+namespace po = boost::program_options;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace kincal::cli {
+
+namespace {
+
+po::variables_map parseArgs(const Args& args, const po::options_description& desc,
+                            const po::positional_options_description& positional, bool& help) {
+  po::options_description all = desc;
+  all.add_options()("help,h", "show this help");
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(all).positional(positional).run(), vm);
+  po::notify(vm);
+  help = vm.count("help") > 0;
+  return vm;
+}
+
+void writeFile(const fs::path& path, const std::string& bytes) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw IoError(path.string() + ": cannot open for writing");
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    if (!out) throw IoError(path.string() + ": write failed");
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) throw IoError(path.string() + ": cannot rename from " + tmp.string() + ": " + ec.message());
+}
+
+const char* const kSimulateUsage = "kincal simulate CONFIG -o DIR [--force] [--only ID]... [--plugin-dir DIR]...";
+
+}  // namespace
+
+int simulateCommand(const Args& args) {
+  po::options_description desc("kincal simulate");
+  desc.add_options()("config", po::value<std::string>(), "simulate config (JSON)")(
+      "output,o", po::value<std::string>(), "dataset folder to write (one sub-folder per session)")(
+      "force", "overwrite sessions that exist already")(
+      "only", po::value<std::vector<std::string>>(), "simulate only this subject id (repeatable)")(
+      "plugin-dir", po::value<std::vector<std::string>>(), "also scan this plugin folder (repeatable)");
+  po::positional_options_description positional;
+  positional.add("config", 1);
+  bool help = false;
+  const auto vm = parseArgs(args, desc, positional, help);
+  if (help) {
+    std::cout << "usage: " << kSimulateUsage << "\n\n" << desc;
+    return kExitOk;
+  }
+  if (!vm.count("config")) throw UsageError{"CONFIG is required"};
+  if (!vm.count("output")) throw UsageError{"-o DIR is required"};
+  const std::string config_path = vm["config"].as<std::string>();
+  const fs::path out_dir = vm["output"].as<std::string>();
+
+  json config;
+  try {
+    config = json::parse(readFileBytes(config_path));
+  } catch (const json::parse_error& e) {
+    throw ConfigError(config_path + ": not valid JSON: " + e.what());
+  }
+  const std::string where = config_path + ": ";
+  if (!config.is_object()) throw ConfigError(where + "/: expected an object");
+  for (const auto& item : config.items()) {
+    if (item.key() != "sensor" && item.key() != "defaults" && item.key() != "subjects" && item.key() != "plugin_dirs" &&
+        item.key() != "notes") {
+      throw ConfigError(where + "/" + item.key() + ": unknown key; known: sensor, defaults, subjects, plugin_dirs, notes");
+    }
+  }
+  std::string plugin_name = "virtual_subject";
+  if (config.contains("sensor")) {
+    const json& s = config["sensor"];
+    if (!s.is_object() || !s.contains("plugin") || !s["plugin"].is_string()) {
+      throw ConfigError(where + "/sensor/plugin: expected the simulator's plugin name, e.g. \"virtual_subject\"");
+    }
+    for (const auto& item : s.items()) {
+      if (item.key() != "plugin") throw ConfigError(where + "/sensor/" + item.key() + ": unknown key; known: plugin");
+    }
+    plugin_name = s["plugin"].get<std::string>();
+  }
+  const json defaults = config.contains("defaults") ? config["defaults"] : json::object();
+  if (!defaults.is_object()) throw ConfigError(where + "/defaults: expected an object");
+  if (!config.contains("subjects") || !config["subjects"].is_array() || config["subjects"].empty()) {
+    throw ConfigError(where + "/subjects: expected a non-empty array of subjects");
+  }
+
+  PluginRegistry registry;
+  registry.scanDefault();
+  if (vm.count("plugin-dir")) {
+    for (const auto& d : vm["plugin-dir"].as<std::vector<std::string>>()) registry.scan(d, true);
+  }
+  if (config.contains("plugin_dirs")) {
+    const json& dirs = config["plugin_dirs"];
+    if (!dirs.is_array()) throw ConfigError(where + "/plugin_dirs: expected an array of folders");
+    for (std::size_t k = 0; k < dirs.size(); ++k) {
+      if (!dirs[k].is_string()) throw ConfigError(where + format("/plugin_dirs/%zu: expected a folder name", k));
+      registry.scan(dirs[k].get<std::string>(), true);
+    }
+  }
+  auto simulator = registry.createAs<SensorPlugin>(PluginKind::kSensor, plugin_name);
+  if (!simulator->canSimulate()) {
+    throw ConfigError(where + "/sensor/plugin: \"" + plugin_name + "\" cannot simulate (hint: use \"virtual_subject\")");
+  }
+  std::vector<std::string> only;
+  if (vm.count("only")) only = vm["only"].as<std::vector<std::string>>();
+
+  // Simulate everything first, so a bad subject writes nothing.
+  std::vector<SimulatedSession> sessions;
+  std::vector<std::string> ids;
+  for (std::size_t k = 0; k < config["subjects"].size(); ++k) {
+    const std::string pointer = format("/subjects/%zu", k);
+    json subject = defaults;
+    if (!config["subjects"][k].is_object()) throw ConfigError(where + pointer + ": expected an object");
+    subject.merge_patch(config["subjects"][k]);
+    const std::string id = subject.value("id", std::string());
+    for (const auto& other : ids) {
+      if (other == id) throw ConfigError(where + pointer + "/id: duplicate subject id \"" + id + "\"");
+    }
+    ids.push_back(id);
+    if (!only.empty() && std::find(only.begin(), only.end(), id) == only.end()) continue;
+    if (!subject.contains("model") || !subject["model"].is_string()) {
+      throw ConfigError(where + pointer + "/model: expected a model plugin name (here or in /defaults), e.g. \"dh6\"");
+    }
+    auto model_plugin = registry.createModel(subject["model"].get<std::string>());
+    const ModelDescription model = model_plugin->describe(json::object(), where + pointer + "/model");
+    sessions.push_back(simulator->simulate(model, subject, where + pointer));
+  }
+  if (sessions.empty()) throw UsageError{"--only matched no subject id of the config"};
+
+  // An existing session is overwritten only when asked, or when it holds exactly these bytes
+  // (then rerunning the same config is a no-op, as the same seed gives the same bytes).
+  for (const auto& s : sessions) {
+    const fs::path dir = out_dir / s.name;
+    if (!fs::exists(dir / "session.json") || vm.count("force")) continue;
+    for (const auto& f : s.files) {
+      const fs::path path = dir / f.name;
+      if (!fs::exists(path) || readFileBytes(path.string()) != f.bytes) {
+        throw IoError((dir / "session.json").string() + ": exists already with other content (" + f.name +
+                      " differs; hint: --force overwrites it)");
+      }
+    }
+  }
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) throw IoError(out_dir.string() + ": cannot create the folder: " + ec.message());
+  json manifest = {{"schema_version", kSessionSchemaVersion}, {"generated_by", "kincal simulate"},
+                   {"config", fs::path(config_path).filename().string()}, {"sessions", json::array()}};
+  for (const auto& s : sessions) {
+    const fs::path dir = out_dir / s.name;
+    fs::create_directories(dir, ec);
+    if (ec) throw IoError(dir.string() + ": cannot create the folder: " + ec.message());
+    std::size_t bytes = 0;
+    for (const auto& f : s.files) {
+      writeFile(dir / f.name, f.bytes);
+      bytes += f.bytes.size();
+    }
+    manifest["sessions"].push_back(s.name + "/session.json");
+    std::cout << format("%s: profile %s, %s samples over %.2f s, %s touches, impact %.1f m/s, %zu files, %.1f kB -> %s\n",
+                        s.name.c_str(), s.summary.value("profile", std::string("?")).c_str(),
+                        s.summary.contains("samples") ? s.summary["samples"].dump().c_str() : "?",
+                        s.summary.value("duration_s", 0.0), s.summary.contains("touches") ? s.summary["touches"].dump().c_str() : "?",
+                        s.summary.value("impact_speed_mps", 0.0), s.files.size(), static_cast<double>(bytes) / 1000.0,
+                        dir.string().c_str());
+  }
+  if (only.empty()) writeFile(out_dir / "dataset.json", manifest.dump(2) + "\n");
+  return kExitOk;
+}
+
+int readSensorCommand(const Args& args) {
+  po::options_description desc("kincal read-sensor");
+  desc.add_options()("file", po::value<std::string>(), "a .lvm or .csv sensor file")(
+      "json", "print one JSON object: format, segments, decimal separator, X columns, channels")(
+      "csv", "print the data table as CSV (%.17g, '.' decimal separator, Comment column left out)")(
+      "decimal-separator", po::value<std::string>(), "for .lvm files without a Decimal_Separator line: . or ,")(
+      "allow-non-finite", "accept nan / inf cells");
+  po::positional_options_description positional;
+  positional.add("file", 1);
+  bool help = false;
+  const auto vm = parseArgs(args, desc, positional, help);
+  if (help) {
+    std::cout << "usage: kincal read-sensor FILE [--json | --csv]\n\n" << desc;
+    return kExitOk;
+  }
+  if (!vm.count("file")) throw UsageError{"FILE is required"};
+  if (vm.count("json") && vm.count("csv")) throw UsageError{"--json and --csv exclude each other"};
+  const std::string path = vm["file"].as<std::string>();
+  LvmOptions options;
+  options.allow_non_finite = vm.count("allow-non-finite") > 0;
+  if (vm.count("decimal-separator")) {
+    const std::string sep = vm["decimal-separator"].as<std::string>();
+    if (sep != "." && sep != ",") throw UsageError{"--decimal-separator: expected . or ,, got \"" + sep + "\""};
+    options.default_decimal_separator = sep[0];
+  }
+  std::string ext = fs::path(path).extension().string();
+  for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  const LvmTable table = ext == ".csv" ? readCsv(path, options) : readLvm(path, options);
+  if (vm.count("json")) {
+    std::cout << lvmToJson(table);
+  } else if (vm.count("csv")) {
+    std::cout << lvmToCsv(table);
+  } else {
+    std::cout << format("%s: %s, %zu segment(s), %zu rows, decimal separator '%c', X_Columns %s\n", path.c_str(),
+                        table.format.c_str(), table.segments, table.rows, table.decimal_separator, table.x_columns.c_str());
+    for (const auto& c : table.channels) {
+      std::cout << format("  %-24s unit %-10s samples %zu  delta_x %g\n", c.name.c_str(), c.unit.empty() ? "-" : c.unit.c_str(),
+                          c.samples, c.delta_x);
+    }
+  }
+  return kExitOk;
+}
+
+}  // namespace kincal::cli
