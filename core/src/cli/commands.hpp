@@ -21,6 +21,7 @@ using Args = std::vector<std::string>;
 
 int pluginsCommand(const Args& args);
 int fkCommand(const Args& args);
+int identifyCommand(const Args& args);
 int simulateCommand(const Args& args);
 int readSensorCommand(const Args& args);
 

@@ -23,6 +23,9 @@ const Command kCommands[] = {
      kincal::cli::pluginsCommand},
     {"fk", "kincal fk --model NAME --q Q1,Q2,... [--param NAME=VALUE]... [--table FILE] [--json]",
      "forward kinematics: the end transform and every joint origin (mm, rad)", kincal::cli::fkCommand},
+    {"identify",
+     "kincal identify --model NAME --touches FILE.json [--free a,b,...] [--solver NAME] [--option KEY=VALUE]... [--json]",
+     "identify body lengths from touches (estimate ± 1σ, diagnostics, solver report)", kincal::cli::identifyCommand},
     {"simulate", "kincal simulate CONFIG -o DIR [--force] [--only ID]... [--plugin-dir DIR]...",
      "simulate sessions of virtual subjects with known truth", kincal::cli::simulateCommand},
     {"read-sensor", "kincal read-sensor FILE [--json | --csv]", "show what kincal reads from a .lvm or CSV sensor file",
@@ -35,7 +38,8 @@ void printHelp(std::ostream& out) {
       << "       kincal --version | --help\n"
       << "       kincal COMMAND --help\n\ncommands:\n";
   for (const auto& c : kCommands) {
-    out << "  " << c.name << std::string(10 - std::string(c.name).size(), ' ') << c.summary << "\n";
+    const std::string name = c.name;
+    out << "  " << name << std::string(name.size() < 13 ? 13 - name.size() : 1, ' ') << c.summary << "\n";
   }
   out << "\nexit codes: 0 success, 2 bad usage or input, 3 not identifiable or not converged\n"
       << "plugins are searched in the build's plugin folder, then KINCAL_PLUGIN_PATH (colon-separated)\n";

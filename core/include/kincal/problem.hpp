@@ -1,0 +1,203 @@
+/// @file
+/// Nonlinear least-squares problems: what a solver plugin sees (`Problem`), and the body-aware
+/// problem the stages build from touches (`TouchProblem`).
+///
+/// A `Problem` is `min_x ½ Σ_g ρ_g(‖r_g(x)‖²)` subject to `lower ≤ x ≤ upper`, with the residuals
+/// split into groups (one per touch, one per angle prior, one per length prior). The robust loss
+/// ρ (Ceres' convention: a function of the squared norm) applies to the groups flagged robust (the
+/// touch residuals); the others are plain squares. Solvers know nothing about bodies.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "kincal/chain.hpp"
+#include "kincal/plugin.hpp"
+#include "kincal/recording.hpp"
+
+namespace kincal {
+
+/// The robust losses.
+enum class LossKind { kNone, kHuber, kCauchy };
+
+/// "none", "huber", "cauchy".
+KINCAL_API const char* toString(LossKind kind);
+/// Parses "none", "huber", "cauchy"; throws ConfigError `<where>: unknown loss "x"; expected none,
+/// huber, cauchy`.
+KINCAL_API LossKind lossKindFromString(const std::string& text, const std::string& where);
+
+/// A robust loss ρ(s) of the squared residual norm s, with its scale a (the residual norm at
+/// which it starts to down-weight: mm for unweighted touches, σ units for weighted ones).
+/// Huber: ρ = s for s ≤ a², 2a√s − a² beyond. Cauchy: ρ = a²·log(1 + s/a²).
+struct KINCAL_API RobustLoss {
+  LossKind kind = LossKind::kNone;  ///< which loss
+  double scale = 1.0;               ///< a > 0
+
+  /// rho[0] = ρ(s), rho[1] = ρ'(s), rho[2] = ρ''(s) (Ceres' LossFunction::Evaluate convention).
+  void evaluate(double s, double rho[3]) const;
+};
+
+/// The solver's view of a least-squares problem. Evaluation is const but uses a per-problem
+/// workspace: one problem must not be evaluated from two threads at once.
+class KINCAL_API Problem {
+ public:
+  virtual ~Problem();
+
+  /// Number of unknowns n.
+  int parameterCount() const { return static_cast<int>(names_.size()); }
+  /// Number of residuals m (all groups).
+  int residualCount() const { return residual_count_; }
+  /// Number of residual groups.
+  int groupCount() const { return static_cast<int>(group_size_.size()); }
+  /// Residuals in group g.
+  int groupSize(int g) const { return group_size_[static_cast<std::size_t>(g)]; }
+  /// Index of group g's first residual in the stacked residual vector.
+  int groupOffset(int g) const { return group_offset_[static_cast<std::size_t>(g)]; }
+  /// True when the robust loss applies to group g.
+  bool groupRobust(int g) const { return group_robust_[static_cast<std::size_t>(g)] != 0; }
+
+  /// Names of the unknowns, e.g. "upper_arm", "offset_elbow_flexion", "q3_elbow_flexion@C2".
+  const std::vector<std::string>& parameterNames() const { return names_; }
+  /// The start point x0 (size n).
+  const Eigen::VectorXd& initial() const { return initial_; }
+  /// Lower bounds (size n; -inf for none).
+  const Eigen::VectorXd& lower() const { return lower_; }
+  /// Upper bounds (size n; +inf for none).
+  const Eigen::VectorXd& upper() const { return upper_; }
+  /// The robust loss of the robust groups.
+  const RobustLoss& loss() const { return loss_; }
+  /// True when every residual is affine in x and there is no robust loss: one linear
+  /// least-squares step from any x then gives the exact minimiser.
+  bool isLinear() const { return linear_; }
+
+  /// Residuals of group g at x (n values) into r (groupSize(g) values) and, when `J` is not null,
+  /// their Jacobian, row-major groupSize(g) × n (Ceres' layout). Does not allocate.
+  virtual void evaluateGroup(int g, const double* x, double* r, double* J) const = 0;
+
+  /// All residuals (size m) and, when `J` is not null, the m × n Jacobian.
+  void evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd& r,
+                Eigen::MatrixXd* J) const;
+  /// The cost ½ Σ_g ρ_g(‖r_g‖²) at x.
+  double cost(const Eigen::Ref<const Eigen::VectorXd>& x) const;
+  /// The cost and its gradient Σ_g ρ'_g J_gᵀ r_g at x (gradient resized to n).
+  double costAndGradient(const Eigen::Ref<const Eigen::VectorXd>& x,
+                         Eigen::VectorXd& gradient) const;
+
+ protected:
+  /// Declares the unknowns (names, start, bounds); call once from the constructor.
+  void setParameters(std::vector<std::string> names, Eigen::VectorXd initial, Eigen::VectorXd lower,
+                     Eigen::VectorXd upper);
+  /// Appends a residual group; returns its index.
+  int addGroup(int size, bool robust);
+  void setLoss(RobustLoss loss) { loss_ = loss; }
+  void setLinear(bool linear) { linear_ = linear; }
+
+ private:
+  std::vector<std::string> names_;
+  Eigen::VectorXd initial_, lower_, upper_;
+  std::vector<int> group_size_, group_offset_;
+  std::vector<char> group_robust_;
+  int residual_count_ = 0;
+  RobustLoss loss_;
+  bool linear_ = true;
+  mutable Eigen::VectorXd work_r_;
+  mutable Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> work_J_;
+};
+
+/// A prior on one body parameter: an extra residual (value − mean)/sigma (a MAP estimate).
+struct LengthPrior {
+  std::string parameter;  ///< body parameter name
+  double mean_mm = 0.0;   ///< prior mean
+  double sigma_mm = 0.0;  ///< prior 1σ, > 0
+};
+
+/// What a `TouchProblem` frees and how it weighs the touches.
+struct ProblemSpec {
+  /// Body parameters to estimate (names or aliases); the others stay at the chain's values.
+  std::vector<std::string> free;
+  /// Joints (1-based) whose zero offset is estimated (rad; starts at the chain's offset).
+  std::vector<int> joint_offsets;
+  /// Joints (1-based) whose angle scale factor is estimated (starts at the chain's scale).
+  std::vector<int> joint_scales;
+  /// Errors-in-variables: the true joint angles at every touch are unknowns too, tied to the
+  /// measured ones by `angle_sigma_rad` (or each touch's `q_spread`); the touch residuals are
+  /// divided by `position_sigma_mm` (or each touch's `position_sigma_mm`). The maximum-likelihood
+  /// estimator when the angles are noisy.
+  bool errors_in_variables = false;
+  /// Joint-angle noise σ_q (rad, per joint). 0: use each touch's `q_spread` when it has one.
+  double angle_sigma_rad = 0.0;
+  /// Touch imprecision σ_p (mm, per axis). 0: use each touch's `position_sigma_mm` when set.
+  double position_sigma_mm = 0.0;
+  /// Plain form: weight each touch by the inverse square root of its position covariance
+  /// `σ_p² I + J_q diag(σ_q²) J_qᵀ` (evaluated at the start), when σ_p or σ_q is known.
+  bool weight_touches = true;
+  /// Robust loss of the touch residuals.
+  RobustLoss loss;
+  /// Priors on body parameters (each must be free).
+  std::vector<LengthPrior> priors;
+  /// Bound the free body parameters by the model's plausible ranges. Why off: the staged method's
+  /// intermediate passes may leave them, and clipping would spoil its fixed point.
+  bool bound_lengths = true;
+  /// Bounds of the estimated offsets: start ± this (rad). Why: keeps a bad start from winding
+  /// round.
+  double offset_bound_rad = 0.6;
+  /// Bounds of the estimated scales: start ± this.
+  double scale_bound = 0.3;
+};
+
+/// The least-squares problem of touches on a chain: residual of touch i is
+/// `W_i (p(x, q_i) − target_i)` (mm, or σ units when weighted); unknowns, in order: the free body
+/// parameters, the free joint offsets ("offset_<joint>"), the free scales ("scale_<joint>"), and in
+/// the errors-in-variables form every touch's joint angles ("q<k>_<joint>@<touch id>").
+class KINCAL_API TouchProblem final : public Problem {
+ public:
+  /// Builds the problem; `chain` gives the fixed values and the start. Throws InputError (prefixed
+  /// by `where`) on unknown parameters, bad joints, wrong posture sizes, priors on fixed
+  /// parameters or a missing noise model for errors-in-variables.
+  TouchProblem(const Chain& chain, std::vector<Touch> touches, const ProblemSpec& spec,
+               const std::string& where);
+
+  void evaluateGroup(int g, const double* x, double* r, double* J) const override;
+
+  /// Number of structural unknowns (lengths, offsets, scales): the first ones of x.
+  int structuralCount() const { return structural_; }
+  /// Indices (into the chain's parameters) of the free body parameters.
+  const std::vector<int>& freeParameters() const { return free_; }
+  /// 0-based joints of the free offsets and scales.
+  const std::vector<int>& offsetJoints() const { return offsets_; }
+  const std::vector<int>& scaleJoints() const { return scales_; }
+  /// The touches, in residual order (group i is touch i).
+  const std::vector<Touch>& touches() const { return touches_; }
+  /// True when every touch residual has a known noise model (the residuals are in σ units).
+  bool noiseModelKnown() const { return noise_known_; }
+  /// The spec it was built with.
+  const ProblemSpec& spec() const { return spec_; }
+  /// The chain with x applied (body parameters, offsets, scales).
+  Chain chainAt(const Eigen::Ref<const Eigen::VectorXd>& x) const;
+  /// The joint angles of touch i at x (the unknowns in errors-in-variables, else the measured
+  /// ones).
+  Eigen::VectorXd touchPosture(int i, const Eigen::Ref<const Eigen::VectorXd>& x) const;
+  /// Unweighted end-position error p − target of every touch at x (touches × 3, mm).
+  Eigen::MatrixXd touchErrors(const Eigen::Ref<const Eigen::VectorXd>& x) const;
+
+ private:
+  void apply(const double* x) const;
+  ProblemSpec spec_;
+  std::vector<Touch> touches_;
+  std::vector<int> free_, offsets_, scales_;
+  int structural_ = 0;
+  int dof_ = 0;
+  int touch_groups_ = 0, angle_groups_ = 0;
+  bool noise_known_ = false;
+  std::vector<Eigen::Matrix3d> weight_;        // per touch
+  std::vector<Eigen::VectorXd> angle_weight_;  // per touch, 1/σ_q per joint (errors-in-variables)
+  std::vector<int> prior_index_;               // index in x of each prior
+  mutable Chain chain_;
+  mutable ChainData data_;
+  mutable Eigen::Matrix3Xd jp_, jt_;
+  mutable Eigen::VectorXd params_, offset_values_, scale_values_;
+  mutable Eigen::Matrix<double, 3, Eigen::Dynamic> jrow_;
+};
+
+}  // namespace kincal

@@ -1,0 +1,139 @@
+/// @file
+/// The estimation stages: identify (coarse, ≥ 2 touches; the thesis' direct and staged methods)
+/// and calibrate (fine, ≥ 4 further touches; lengths plus, when asked, joint zero offsets and
+/// angle scale factors). Stages are plain functions of their inputs: a model description, the
+/// touches, an options struct with `validate()`, and a solver plugin.
+#pragma once
+
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "kincal/estimate.hpp"
+#include "kincal/model.hpp"
+#include "kincal/problem.hpp"
+#include "kincal/recording.hpp"
+#include "kincal/solver_plugin.hpp"
+
+namespace kincal {
+
+/// Where the start values come from.
+enum class InitialSource {
+  kDefaults,  ///< the model's defaults (the thesis subject)
+  kConfig,    ///< the model's defaults, overridden by `values_mm` (which must not be empty)
+  kStature    ///< predicted from stature (core/include/kincal/anthropometry.hpp), overridden by
+              ///< `values_mm`
+};
+/// "defaults", "config", "stature".
+KINCAL_API const char* toString(InitialSource source);
+/// Parses "defaults", "config", "stature"; throws ConfigError naming `where` otherwise.
+KINCAL_API InitialSource initialSourceFromString(const std::string& text, const std::string& where);
+
+/// The initial guess of the body parameters.
+struct InitialGuess {
+  InitialSource source = InitialSource::kDefaults;  ///< where the values come from
+  std::map<std::string, double> values_mm;  ///< explicit values by name (override the source)
+  double stature_mm = 0.0;                  ///< for kStature: the subject's stature
+  double club_mm = 720.0;                   ///< for kStature: grip to contact point of the club
+};
+
+/// The anthropometric prior: each free length's prediction from stature, with its spread, is an
+/// extra residual (a maximum-a-posteriori estimate). Why: two touches alone identify little.
+struct PriorOptions {
+  bool enabled = false;      ///< add the prior
+  double stature_mm = 0.0;   ///< the subject's stature (1000..2500 mm)
+  double club_mm = 720.0;    ///< the club's grip-to-contact length
+  double sigma_scale = 1.0;  ///< multiplies every prior σ (> 0); larger is a weaker prior
+};
+
+/// How the touches are weighed.
+struct NoiseModel {
+  /// Touch imprecision σ_p (mm per axis); 0: each touch's own `position_sigma_mm`, if any.
+  double position_sigma_mm = 0.0;
+  /// Joint-angle noise σ_q (rad); 0: each touch's `q_spread`, if any.
+  double angle_sigma_rad = 0.0;
+  /// Errors-in-variables (the implicit-loop method): estimate the true angles at every touch too.
+  /// Needs σ_p and σ_q. Why: plain least squares is biased when the angles are noisy.
+  bool errors_in_variables = false;
+  /// Plain form: weight each touch by its position covariance when σ_p or σ_q is known.
+  bool weight_touches = true;
+};
+
+/// One stage of the staged identification method: a model, the parameters it frees and the touches
+/// it uses. Touches with more joint angles than the stage's model has joints are truncated to the
+/// first `dof` angles (a dh6 touch made with the wrist at home is a dh4 touch).
+struct IdentifyStage {
+  ModelDescription model;            ///< e.g. dh4
+  std::vector<std::string> free;     ///< e.g. {"shoulder_offset", "shoulder_height"}
+  std::vector<std::string> touches;  ///< touch ids; empty: see `IdentifyOptions::stages`
+};
+
+/// Options of `identify`.
+struct IdentifyOptions {
+  /// "direct" (the thesis' first method: every free parameter at once) or "staged" (the second).
+  std::string method = "direct";
+  /// Touch ids to use (direct); empty: every touch given.
+  std::vector<std::string> touches;
+  /// Parameters to free (direct); empty: every body parameter of the model.
+  std::vector<std::string> free;
+  /// The stages (staged). Empty: the thesis default for dh6 — dh4 {shoulder_offset,
+  /// shoulder_height} on the touches made with the wrist at home, then dh6 {upper_arm, forearm,
+  /// club} on the others. A stage with no touches takes the same split.
+  std::vector<IdentifyStage> stages;
+  /// Staged: passes over the stages; 0 = repeat until no estimate moves by more than
+  /// `pass_tolerance_mm` (at most `max_passes`); 1 = the thesis' single pass (biased when the
+  /// lengths a stage holds fixed are off).
+  int passes = 0;
+  int max_passes = 500;             ///< staged, passes = 0: give up (not converged) after this many
+  double pass_tolerance_mm = 1e-9;  ///< staged, passes = 0: the change that counts as converged
+  InitialGuess initial;             ///< start values
+  PriorOptions prior;               ///< optional anthropometric prior
+  NoiseModel noise;                 ///< touch weighting / errors-in-variables
+  RobustLoss loss;                  ///< robust loss of the touch residuals
+  nlohmann::json solver_options = nlohmann::json::object();  ///< passed to the solver as is
+
+  /// Every problem, one per entry (empty when fine).
+  std::vector<std::string> validate() const;
+};
+
+/// Options of `calibrate`.
+struct CalibrateOptions {
+  /// Touch ids to use; empty: every touch given that the identification did not use.
+  std::vector<std::string> touches;
+  /// Body parameters to free; empty: all of the model's.
+  std::vector<std::string> free;
+  /// Joints (1-based) whose zero offsets to estimate (gyro mounting errors).
+  std::vector<int> joint_offsets;
+  /// Joints (1-based) whose angle scale factors to estimate (gyro gain errors).
+  std::vector<int> joint_scales;
+  int min_touches = 4;  ///< fewer calibration touches are refused (thesis: at least four)
+  PriorOptions prior;   ///< optional anthropometric prior
+  NoiseModel noise;     ///< touch weighting / errors-in-variables
+  RobustLoss loss;      ///< robust loss of the touch residuals
+  nlohmann::json solver_options = nlohmann::json::object();  ///< passed to the solver as is
+
+  /// Every problem, one per entry (empty when fine).
+  std::vector<std::string> validate() const;
+};
+
+/// The start values of every body parameter of `model` (mm). Throws ConfigError on unknown names.
+KINCAL_API Eigen::VectorXd initialValues(const ModelDescription& model, const InitialGuess& guess);
+
+/// The four-DOF model derived from a six-DOF description: joints 1–4 with the last link
+/// `a4 + d6` (the wrist held at home). Equals the shipped dh4.
+KINCAL_API ModelDescription wristAtHomeModel(const ModelDescription& six);
+
+/// Identifies body parameters from touches. Throws ConfigError on bad options, InputError on bad
+/// touches, IdentifiabilityError when the data cannot determine what was asked. Not converged is
+/// reported in `Estimate::report.converged`.
+KINCAL_API Estimate identify(const ModelDescription& model, const std::vector<Touch>& touches,
+                             const IdentifyOptions& options, const SolverPlugin& solver);
+
+/// Calibrates from ≥ `min_touches` touches distinct from those of `identified`, starting from its
+/// values. Throws like `identify`.
+KINCAL_API Estimate calibrate(const ModelDescription& model, const std::vector<Touch>& touches,
+                              const Estimate& identified, const CalibrateOptions& options,
+                              const SolverPlugin& solver);
+
+}  // namespace kincal

@@ -1,0 +1,281 @@
+// kincal identify: a thin command over the identify stage.
+#include <boost/program_options.hpp>
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "kincal/error.hpp"
+#include "kincal/format.hpp"
+#include "kincal/model_plugin.hpp"
+#include "kincal/registry.hpp"
+#include "kincal/solver_plugin.hpp"
+#include "kincal/stages.hpp"
+
+namespace po = boost::program_options;
+using nlohmann::json;
+
+namespace kincal::cli {
+
+namespace {
+
+constexpr const char* kUsage =
+    "kincal identify --model NAME --touches FILE.json [--free a,b,...] [--solver NAME] [--option "
+    "KEY=VALUE]... "
+    "[--json]";
+
+std::vector<std::string> splitList(const std::string& text) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const std::size_t comma = text.find(',', start);
+    std::string item =
+        text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    if (!item.empty()) out.push_back(item);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+Eigen::VectorXd numbers(const json& j, const std::string& at, const std::string& what) {
+  if (!j.is_array())
+    throw InputError(at + ": expected an array of numbers (" + what + "), got " + j.dump());
+  Eigen::VectorXd v(static_cast<Eigen::Index>(j.size()));
+  for (std::size_t i = 0; i < j.size(); ++i) {
+    if (!j[i].is_number() || !std::isfinite(j[i].get<double>())) {
+      throw InputError(format("%s/%zu: expected a finite number (%s), got %s", at.c_str(), i,
+                              what.c_str(), j[i].dump().c_str()));
+    }
+    v[static_cast<Eigen::Index>(i)] = j[i].get<double>();
+  }
+  return v;
+}
+
+/// Reads `{"touches": [{"id", "target", "q", optional "q_spread", "position_sigma_mm",
+/// "wrist_at_home"}]}`.
+std::vector<Touch> readTouches(const std::string& path, int dof, const std::string& model_name) {
+  std::ifstream in(path);
+  if (!in) throw IoError(path + ": cannot open the touch file");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw InputError(path + ": not valid JSON: " + e.what());
+  }
+  if (!doc.is_object() || !doc.contains("touches") || !doc["touches"].is_array()) {
+    throw InputError(path + ": expected {\"touches\": [...]}");
+  }
+  for (const auto& item : doc.items()) {
+    if (item.key() != "touches")
+      throw InputError(path + ": /" + item.key() + ": unknown key; known: touches");
+  }
+  std::vector<Touch> out;
+  const json& list = doc["touches"];
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const json& t = list[i];
+    const std::string at = format("%s: /touches/%zu", path.c_str(), i);
+    if (!t.is_object()) throw InputError(at + ": expected an object, got " + t.dump());
+    for (const auto& item : t.items()) {
+      static const char* kKnown[] = {
+          "id", "target", "q", "q_spread", "position_sigma_mm", "wrist_at_home", "point"};
+      bool known = false;
+      for (const char* k : kKnown) known = known || item.key() == k;
+      if (!known) {
+        throw InputError(at + "/" + item.key() +
+                         ": unknown key; known: id, target, q, q_spread, position_sigma_mm, "
+                         "wrist_at_home, point");
+      }
+    }
+    Touch touch;
+    if (!t.contains("id") || !t["id"].is_string()) throw InputError(at + "/id: expected a string");
+    touch.id = t["id"].get<std::string>();
+    if (t.contains("point")) {
+      if (!t["point"].is_string()) throw InputError(at + "/point: expected a string");
+      touch.point = t["point"].get<std::string>();
+    }
+    if (!t.contains("target")) throw InputError(at + "/target: missing (the touched point, mm)");
+    const Eigen::VectorXd target = numbers(t["target"], at + "/target", "mm");
+    if (target.size() != 3) {
+      throw InputError(format("%s/target: expected 3 numbers (mm), got %d", at.c_str(),
+                              static_cast<int>(target.size())));
+    }
+    touch.target_mm = target;
+    if (!t.contains("q")) throw InputError(at + "/q: missing (the joint angles, rad)");
+    touch.q = numbers(t["q"], at + "/q", "rad");
+    if (touch.q.size() != dof) {
+      throw InputError(format("%s/q: expected %d joint angles for %s, got %d", at.c_str(), dof,
+                              model_name.c_str(), static_cast<int>(touch.q.size())));
+    }
+    if (t.contains("q_spread")) {
+      touch.q_spread = numbers(t["q_spread"], at + "/q_spread", "rad");
+      if (touch.q_spread.size() != dof) {
+        throw InputError(format("%s/q_spread: expected %d values, got %d", at.c_str(), dof,
+                                static_cast<int>(touch.q_spread.size())));
+      }
+    }
+    if (t.contains("position_sigma_mm")) {
+      if (!t["position_sigma_mm"].is_number() || !(t["position_sigma_mm"].get<double>() >= 0)) {
+        throw InputError(at + "/position_sigma_mm: expected a number >= 0");
+      }
+      touch.position_sigma_mm = t["position_sigma_mm"].get<double>();
+    }
+    if (t.contains("wrist_at_home")) {
+      if (!t["wrist_at_home"].is_boolean())
+        throw InputError(at + "/wrist_at_home: expected true or false");
+      touch.wrist_at_home = t["wrist_at_home"].get<bool>();
+    }
+    for (const auto& other : out) {
+      if (other.id == touch.id)
+        throw InputError(at + "/id: duplicate touch id \"" + touch.id + "\"");
+    }
+    out.push_back(std::move(touch));
+  }
+  return out;
+}
+
+/// JSON number, or null when not finite.
+nlohmann::ordered_json number(double v) {
+  return std::isfinite(v) ? nlohmann::ordered_json(v + 0.0) : nlohmann::ordered_json(nullptr);
+}
+
+}  // namespace
+
+int identifyCommand(const Args& args) {
+  po::options_description desc("kincal identify");
+  desc.add_options()("model", po::value<std::string>(),
+                     "model plugin name (dh6, dh4, dh11, dh12, ...)")(
+      "touches", po::value<std::string>(),
+      "touch file: {\"touches\": [{\"id\", \"target\" (mm), \"q\" (rad)}, ...]}")(
+      "free", po::value<std::string>(),
+      "body parameters to identify, comma-separated (default: all)")(
+      "solver", po::value<std::string>()->default_value("ceres_lm"),
+      "solver plugin (ceres_lm, nlopt_simplex, linear_qr)")(
+      "option", po::value<std::vector<std::string>>(),
+      "solver option KEY=VALUE (VALUE as JSON, else a string; repeatable)")(
+      "plugin-dir", po::value<std::vector<std::string>>(),
+      "also scan this plugin folder (repeatable)")("json", "print exactly one JSON object")(
+      "help,h", "show this help");
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(desc).run(), vm);
+  po::notify(vm);
+  if (vm.count("help")) {
+    std::cout << "usage: " << kUsage << "\n\n" << desc;
+    return kExitOk;
+  }
+  if (!vm.count("model")) throw UsageError{"--model is required"};
+  if (!vm.count("touches")) throw UsageError{"--touches is required"};
+  const std::string model_name = vm["model"].as<std::string>();
+  const std::string solver_name = vm["solver"].as<std::string>();
+
+  json options = json::object();
+  if (vm.count("option")) {
+    for (const auto& item : vm["option"].as<std::vector<std::string>>()) {
+      const std::size_t eq = item.find('=');
+      if (eq == std::string::npos || eq == 0) {
+        throw UsageError{"--option: expected KEY=VALUE, got \"" + item + "\""};
+      }
+      const std::string key = item.substr(0, eq);
+      const std::string value = item.substr(eq + 1);
+      json parsed = json::parse(value, nullptr, false);
+      options[key] = parsed.is_discarded() ? json(value) : parsed;
+    }
+  }
+
+  PluginRegistry registry;
+  registry.scanDefault();
+  if (vm.count("plugin-dir")) {
+    for (const auto& d : vm["plugin-dir"].as<std::vector<std::string>>()) registry.scan(d, true);
+  }
+  const ModelDescription model =
+      registry.createModel(model_name)->describe(json::object(), "--model " + model_name);
+  const auto solver = registry.createAs<SolverPlugin>(PluginKind::kSolver, solver_name);
+  solver->checkOptions(options, "--option");
+
+  const std::vector<Touch> touches =
+      readTouches(vm["touches"].as<std::string>(), model.dof(), model.name);
+  IdentifyOptions o;
+  if (vm.count("free")) {
+    o.free = splitList(vm["free"].as<std::string>());
+    if (o.free.empty())
+      throw UsageError{"--free: expected a comma-separated list of body parameters"};
+    for (const auto& name : o.free) {
+      if (model.parameterIndex(name) < 0) {
+        throw InputError(format("--free: unknown parameter \"%s\" for %s; known: %s", name.c_str(),
+                                model.name.c_str(), model.parameterList().c_str()));
+      }
+    }
+  }
+  o.solver_options = options;
+  const Estimate e = identify(model, touches, o, *solver);
+
+  if (vm.count("json")) {
+    nlohmann::ordered_json out;
+    out["model"] = model.name;
+    out["solver"] = solver_name;
+    out["params"] = nlohmann::ordered_json::object();
+    for (std::size_t i = 0; i < e.names.size(); ++i) {
+      const auto k = static_cast<Eigen::Index>(i);
+      out["params"][e.names[i]] = {{"value", number(e.values[k])}, {"sigma", number(e.sigma[k])}};
+    }
+    out["singular_values"] = nlohmann::ordered_json::array();
+    for (Eigen::Index i = 0; i < e.singular_values.size(); ++i)
+      out["singular_values"].push_back(number(e.singular_values[i]));
+    out["condition"] = number(e.condition);
+    out["o1"] = number(e.o1);
+    out["o3"] = number(e.o3);
+    out["residuals_mm"] = nlohmann::ordered_json::array();
+    const Eigen::VectorXd norms = e.residualNorms();
+    for (Eigen::Index i = 0; i < norms.size(); ++i) out["residuals_mm"].push_back(number(norms[i]));
+    nlohmann::ordered_json report;
+    report["converged"] = e.report.converged;
+    report["termination"] = e.report.termination;
+    report["iterations"] = e.report.iterations;
+    report["evaluations"] = e.report.evaluations;
+    report["initial_cost"] = number(e.report.initial_cost);
+    report["final_cost"] = number(e.report.final_cost);
+    report["seconds"] = number(e.report.seconds);
+    out["report"] = report;
+    std::cout << out.dump() << "\n";
+  } else {
+    std::cout << format("identify: model %s, solver %s, %zu touches (%d equations, %d unknowns)\n",
+                        model.name.c_str(), solver_name.c_str(), touches.size(), e.equations,
+                        e.unknowns);
+    std::cout << "estimate (mm, ± 1σ):\n";
+    for (std::size_t i = 0; i < e.names.size(); ++i) {
+      const auto k = static_cast<Eigen::Index>(i);
+      std::cout << format("  %-18s %12.4f ± %.4f   (start %.4f)\n", e.names[i].c_str(), e.values[k],
+                          e.sigma[k], e.initial[k]);
+    }
+    std::cout << format(
+        "sigma from %s (sigma^2 = %.6g)\n",
+        e.noise_model_known ? "the touches' noise model" : "the residuals, SSR/(m-n)", e.sigma2);
+    std::cout << "correlation:\n";
+    for (Eigen::Index r = 0; r < e.correlation.rows(); ++r) {
+      std::cout << " ";
+      for (Eigen::Index c = 0; c < e.correlation.cols(); ++c)
+        std::cout << format(" % .3f", e.correlation(r, c));
+      std::cout << "\n";
+    }
+    std::cout << "singular values (column-scaled Jacobian):";
+    for (Eigen::Index i = 0; i < e.singular_values.size(); ++i)
+      std::cout << format(" %.6g", e.singular_values[i]);
+    std::cout << format("\ncondition %.6g, O1 %.6g, O3 %.6g\n", e.condition, e.o1, e.o3);
+    std::cout << "residuals (mm):\n";
+    for (std::size_t i = 0; i < e.touch_ids.size(); ++i) {
+      const auto k = static_cast<Eigen::Index>(i);
+      std::cout << format("  %-8s % 10.4f % 10.4f % 10.4f   |%.4f|\n", e.touch_ids[i].c_str(),
+                          e.residuals_mm(k, 0), e.residuals_mm(k, 1), e.residuals_mm(k, 2),
+                          e.residuals_mm.row(k).norm());
+    }
+    std::cout << "solver: " << e.report.briefReport() << "\n";
+  }
+  if (!e.report.converged) {
+    std::cerr << "kincal identify: the solve did not converge: " << e.report.termination << "\n";
+    return kExitNotIdentifiable;
+  }
+  return kExitOk;
+}
+
+}  // namespace kincal::cli

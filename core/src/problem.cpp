@@ -1,0 +1,557 @@
+#include "kincal/problem.hpp"
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <limits>
+
+#include "kincal/error.hpp"
+#include "kincal/format.hpp"
+#include "kincal/solver_plugin.hpp"
+
+namespace kincal {
+
+namespace {
+struct LossName {
+  LossKind kind;
+  const char* name;
+};
+constexpr LossName kLossNames[] = {
+    {LossKind::kNone, "none"}, {LossKind::kHuber, "huber"}, {LossKind::kCauchy, "cauchy"}};
+constexpr double kInf = std::numeric_limits<double>::infinity();
+}  // namespace
+
+const char* toString(LossKind kind) {
+  for (const auto& n : kLossNames) {
+    if (n.kind == kind) return n.name;
+  }
+  return "?";
+}
+
+LossKind lossKindFromString(const std::string& text, const std::string& where) {
+  for (const auto& n : kLossNames) {
+    if (text == n.name) return n.kind;
+  }
+  throw ConfigError(
+      format("%s: unknown loss \"%s\"; expected none, huber, cauchy", where.c_str(), text.c_str()));
+}
+
+void RobustLoss::evaluate(double s, double rho[3]) const {
+  const double a2 = scale * scale;
+  switch (kind) {
+    case LossKind::kNone:
+      rho[0] = s;
+      rho[1] = 1.0;
+      rho[2] = 0.0;
+      return;
+    case LossKind::kHuber:
+      if (s <= a2) {
+        rho[0] = s;
+        rho[1] = 1.0;
+        rho[2] = 0.0;
+      } else {
+        const double r = std::sqrt(s);
+        rho[0] = 2.0 * scale * r - a2;
+        rho[1] = std::max(std::numeric_limits<double>::min(), scale / r);
+        rho[2] = -rho[1] / (2.0 * s);
+      }
+      return;
+    case LossKind::kCauchy: {
+      const double sum = 1.0 + s / a2;
+      const double inv = 1.0 / sum;
+      rho[0] = a2 * std::log(sum);
+      rho[1] = std::max(std::numeric_limits<double>::min(), inv);
+      rho[2] = -inv * inv / a2;
+      return;
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Problem
+
+Problem::~Problem() = default;
+
+void Problem::setParameters(std::vector<std::string> names, Eigen::VectorXd initial,
+                            Eigen::VectorXd lower, Eigen::VectorXd upper) {
+  names_ = std::move(names);
+  initial_ = std::move(initial);
+  lower_ = std::move(lower);
+  upper_ = std::move(upper);
+}
+
+int Problem::addGroup(int size, bool robust) {
+  group_offset_.push_back(residual_count_);
+  group_size_.push_back(size);
+  group_robust_.push_back(robust ? 1 : 0);
+  residual_count_ += size;
+  return static_cast<int>(group_size_.size()) - 1;
+}
+
+void Problem::evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd& r,
+                       Eigen::MatrixXd* J) const {
+  const int n = parameterCount();
+  const Eigen::VectorXd xc = x;
+  r.resize(residualCount());
+  if (J) J->resize(residualCount(), n);
+  for (int g = 0; g < groupCount(); ++g) {
+    const int size = groupSize(g);
+    work_J_.resize(size, n);
+    evaluateGroup(g, xc.data(), r.data() + groupOffset(g), J ? work_J_.data() : nullptr);
+    if (J) J->middleRows(groupOffset(g), size) = work_J_;
+  }
+}
+
+double Problem::cost(const Eigen::Ref<const Eigen::VectorXd>& x) const {
+  const double* xp = x.data();  // Ref<const VectorXd> is contiguous: no copy in the hot path
+  double total = 0.0;
+  for (int g = 0; g < groupCount(); ++g) {
+    const int size = groupSize(g);
+    if (work_r_.size() < size) work_r_.resize(size);  // grows once; no allocation afterwards
+    evaluateGroup(g, xp, work_r_.data(), nullptr);
+    const double s = work_r_.head(size).squaredNorm();
+    if (groupRobust(g)) {
+      double rho[3];
+      loss_.evaluate(s, rho);
+      total += 0.5 * rho[0];
+    } else {
+      total += 0.5 * s;
+    }
+  }
+  return total;
+}
+
+double Problem::costAndGradient(const Eigen::Ref<const Eigen::VectorXd>& x,
+                                Eigen::VectorXd& gradient) const {
+  const int n = parameterCount();
+  const double* xp = x.data();  // Ref<const VectorXd> is contiguous: no copy in the hot path
+  gradient.setZero(n);
+  double total = 0.0;
+  for (int g = 0; g < groupCount(); ++g) {
+    const int size = groupSize(g);
+    if (work_r_.size() < size) work_r_.resize(size);  // grow once; no allocation afterwards
+    if (work_J_.rows() < size || work_J_.cols() != n) work_J_.resize(size, n);
+    evaluateGroup(g, xp, work_r_.data(), work_J_.data());
+    const auto r = work_r_.head(size);
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>
+        Jg(work_J_.data(), size, n);
+    const double s = r.squaredNorm();
+    double weight = 1.0;
+    if (groupRobust(g)) {
+      double rho[3];
+      loss_.evaluate(s, rho);
+      total += 0.5 * rho[0];
+      weight = rho[1];
+    } else {
+      total += 0.5 * s;
+    }
+    gradient.noalias() += weight * (Jg.transpose() * r);
+  }
+  return total;
+}
+
+// ---------------------------------------------------------------------------------------------
+// TouchProblem
+
+TouchProblem::TouchProblem(const Chain& chain, std::vector<Touch> touches, const ProblemSpec& spec,
+                           const std::string& where)
+    : spec_(spec), touches_(std::move(touches)), chain_(chain), data_(chain) {
+  const ModelDescription& model = chain.model();
+  dof_ = chain.dof();
+  std::vector<std::string> names;
+  std::vector<double> x0, lo, hi;
+  for (std::size_t i = 0; i < spec.free.size(); ++i) {
+    const int index = model.parameterIndex(spec.free[i]);
+    if (index < 0) {
+      throw InputError(format("%s: free parameter %zu: unknown parameter \"%s\" for %s; known: %s",
+                              where.c_str(), i + 1, spec.free[i].c_str(), model.name.c_str(),
+                              model.parameterList().c_str()));
+    }
+    for (int f : free_) {
+      if (f == index) {
+        throw InputError(
+            format("%s: parameter \"%s\" is freed twice", where.c_str(), spec.free[i].c_str()));
+      }
+    }
+    free_.push_back(index);
+    const BodyParameter& p = model.parameters[static_cast<std::size_t>(index)];
+    names.push_back(p.name);
+    x0.push_back(chain.parameters()[index]);
+    lo.push_back(spec.bound_lengths ? std::min(p.lower_mm, chain.parameters()[index]) : -kInf);
+    hi.push_back(spec.bound_lengths ? std::max(p.upper_mm, chain.parameters()[index]) : kInf);
+  }
+  auto joints = [&](const std::vector<int>& list, const char* what, std::vector<int>& out) {
+    for (int j : list) {
+      if (j < 1 || j > dof_) {
+        throw InputError(format("%s: %s: joint %d does not exist; expected 1..%d for %s",
+                                where.c_str(), what, j, dof_, model.name.c_str()));
+      }
+      for (int o : out) {
+        if (o == j - 1)
+          throw InputError(format("%s: %s: joint %d is listed twice", where.c_str(), what, j));
+      }
+      out.push_back(j - 1);
+    }
+  };
+  joints(spec.joint_offsets, "joint offsets", offsets_);
+  joints(spec.joint_scales, "joint scales", scales_);
+  for (int k : offsets_) {
+    names.push_back("offset_" + model.joints[static_cast<std::size_t>(k)].name);
+    const double v = chain.jointOffsets()[k];
+    x0.push_back(v);
+    lo.push_back(v - spec.offset_bound_rad);
+    hi.push_back(v + spec.offset_bound_rad);
+  }
+  for (int k : scales_) {
+    names.push_back("scale_" + model.joints[static_cast<std::size_t>(k)].name);
+    const double v = chain.jointScales()[k];
+    x0.push_back(v);
+    lo.push_back(v - spec.scale_bound);
+    hi.push_back(v + spec.scale_bound);
+  }
+  structural_ = static_cast<int>(names.size());
+
+  // Touches: sizes and noise.
+  for (std::size_t i = 0; i < touches_.size(); ++i) {
+    const Touch& t = touches_[i];
+    const std::string at = format("%s: touch %s", where.c_str(), t.id.c_str());
+    if (t.q.size() != dof_) {
+      throw InputError(format("%s: wrong number of joint angles for %s; expected %d, got %d",
+                              at.c_str(), model.name.c_str(), dof_, static_cast<int>(t.q.size())));
+    }
+    chain.checkPosture(t.q, at);
+    if (!t.target_mm.allFinite()) throw InputError(at + ": the target is not finite");
+    if (t.q_spread.size() != 0 && t.q_spread.size() != dof_) {
+      throw InputError(format("%s: q_spread: expected %d values, got %d", at.c_str(), dof_,
+                              static_cast<int>(t.q_spread.size())));
+    }
+  }
+  auto angleSigma = [&](const Touch& t, int k) -> double {
+    if (spec.angle_sigma_rad > 0) return spec.angle_sigma_rad;
+    return t.q_spread.size() == dof_ ? t.q_spread[k] : 0.0;
+  };
+  auto positionSigma = [&](const Touch& t) -> double {
+    return spec.position_sigma_mm > 0 ? spec.position_sigma_mm : t.position_sigma_mm;
+  };
+
+  if (spec.errors_in_variables) {
+    for (const Touch& t : touches_) {
+      if (!(positionSigma(t) > 0)) {
+        throw InputError(format(
+            "%s: errors-in-variables needs the touch imprecision; touch %s has none (hint: set "
+            "position_sigma_mm)",
+            where.c_str(), t.id.c_str()));
+      }
+      for (int k = 0; k < dof_; ++k) {
+        if (!(angleSigma(t, k) > 0)) {
+          throw InputError(format(
+              "%s: errors-in-variables needs the joint-angle noise; touch %s has none for joint "
+              "%d (hint: set angle_sigma_rad)",
+              where.c_str(), t.id.c_str(), k + 1));
+        }
+      }
+    }
+    for (const Touch& t : touches_) {
+      for (int k = 0; k < dof_; ++k) {
+        names.push_back(format("q%d_%s@%s", k + 1,
+                               model.joints[static_cast<std::size_t>(k)].name.c_str(),
+                               t.id.c_str()));
+        x0.push_back(t.q[k]);
+        lo.push_back(-kInf);
+        hi.push_back(kInf);
+      }
+    }
+  }
+
+  // Weights.
+  noise_known_ = !touches_.empty();
+  Chain start = chain;
+  ChainData start_data(start);
+  Eigen::Matrix3Xd jq(3, dof_);
+  for (const Touch& t : touches_) {
+    Eigen::Matrix3d W = Eigen::Matrix3d::Identity();
+    const double sp = positionSigma(t);
+    if (spec.errors_in_variables) {
+      W /= sp;
+      Eigen::VectorXd aw(dof_);
+      for (int k = 0; k < dof_; ++k) aw[k] = 1.0 / angleSigma(t, k);
+      angle_weight_.push_back(aw);
+    } else if (spec.weight_touches) {
+      bool any_q = false;
+      Eigen::VectorXd sq(dof_);
+      for (int k = 0; k < dof_; ++k) {
+        sq[k] = angleSigma(t, k);
+        any_q = any_q || sq[k] > 0;
+      }
+      if (sp > 0 || any_q) {
+        forwardKinematics(start, start_data, t.q);
+        jointJacobian(start, start_data, jq);
+        Eigen::Matrix3d cov = sp * sp * Eigen::Matrix3d::Identity();
+        for (int k = 0; k < dof_; ++k) cov += sq[k] * sq[k] * jq.col(k) * jq.col(k).transpose();
+        // A floor of 1e-3 mm keeps the weight finite when the angle noise moves the end in < 3
+        // directions.
+        cov += 1e-6 * Eigen::Matrix3d::Identity();
+        const Eigen::LLT<Eigen::Matrix3d> llt(cov);
+        W = llt.matrixL().solve(Eigen::Matrix3d::Identity());
+      } else {
+        noise_known_ = false;
+      }
+    } else {
+      noise_known_ = false;
+    }
+    weight_.push_back(W);
+  }
+  if (spec.errors_in_variables) noise_known_ = true;
+
+  // Priors.
+  for (const LengthPrior& prior : spec.priors) {
+    const int index = model.parameterIndex(prior.parameter);
+    int at = -1;
+    for (std::size_t i = 0; i < free_.size(); ++i) {
+      if (free_[i] == index) at = static_cast<int>(i);
+    }
+    if (at < 0) {
+      throw InputError(format("%s: prior on \"%s\": only free body parameters take a prior",
+                              where.c_str(), prior.parameter.c_str()));
+    }
+    if (!(prior.sigma_mm > 0) || !std::isfinite(prior.mean_mm)) {
+      throw InputError(
+          format("%s: prior on \"%s\": expected a finite mean and sigma > 0, got %g ± %g",
+                 where.c_str(), prior.parameter.c_str(), prior.mean_mm, prior.sigma_mm));
+    }
+    prior_index_.push_back(at);
+  }
+
+  const auto n = static_cast<Eigen::Index>(names.size());
+  setParameters(std::move(names), Eigen::Map<Eigen::VectorXd>(x0.data(), n),
+                Eigen::Map<Eigen::VectorXd>(lo.data(), n),
+                Eigen::Map<Eigen::VectorXd>(hi.data(), n));
+  for (std::size_t i = 0; i < touches_.size(); ++i) addGroup(3, true);
+  touch_groups_ = static_cast<int>(touches_.size());
+  if (spec.errors_in_variables) {
+    for (std::size_t i = 0; i < touches_.size(); ++i) addGroup(dof_, false);
+    angle_groups_ = touch_groups_;
+  }
+  for (std::size_t i = 0; i < prior_index_.size(); ++i) addGroup(1, false);
+  setLoss(spec.loss);
+  setLinear(!spec.errors_in_variables && offsets_.empty() && scales_.empty() &&
+            spec.loss.kind == LossKind::kNone);
+
+  jp_.resize(3, chain.parameterCount());
+  jt_.resize(3, dof_);
+  params_ = chain.parameters();
+  offset_values_ = chain.jointOffsets();
+  scale_values_ = chain.jointScales();
+  jrow_.resize(3, parameterCount());
+}
+
+void TouchProblem::apply(const double* x) const {
+  for (std::size_t i = 0; i < free_.size(); ++i) params_[free_[i]] = x[i];
+  std::size_t at = free_.size();
+  for (int k : offsets_) offset_values_[k] = x[at++];
+  for (int k : scales_) scale_values_[k] = x[at++];
+  chain_.setParameters(params_);
+  chain_.setJointOffsets(offset_values_);
+  chain_.setJointScales(scale_values_);
+}
+
+void TouchProblem::evaluateGroup(int g, const double* x, double* r, double* J) const {
+  const int n = parameterCount();
+  if (g < touch_groups_) {
+    apply(x);
+    const Touch& t = touches_[static_cast<std::size_t>(g)];
+    const double* q = spec_.errors_in_variables ? x + structural_ + g * dof_ : t.q.data();
+    const Eigen::Map<const Eigen::VectorXd> qv(q, dof_);
+    forwardKinematics(chain_, data_, qv);
+    const Eigen::Matrix3d& W = weight_[static_cast<std::size_t>(g)];
+    Eigen::Map<Eigen::Vector3d> rv(r);
+    rv.noalias() = W * (data_.endPosition() - t.target_mm);
+    if (!J) return;
+    jrow_.setZero();
+    if (!free_.empty()) parameterJacobian(chain_, data_, jp_);
+    const bool need_theta = !offsets_.empty() || !scales_.empty() || spec_.errors_in_variables;
+    if (need_theta) thetaJacobian(chain_, data_, jt_);
+    int col = 0;
+    for (int index : free_) jrow_.col(col++) = jp_.col(index);
+    for (int k : offsets_)
+      jrow_.col(col++) = chain_.isFrozen(k) ? Eigen::Vector3d::Zero() : Eigen::Vector3d(jt_.col(k));
+    for (int k : scales_) {
+      jrow_.col(col++) =
+          chain_.isFrozen(k) ? Eigen::Vector3d::Zero() : Eigen::Vector3d(jt_.col(k) * data_.q[k]);
+    }
+    if (spec_.errors_in_variables) {
+      for (int k = 0; k < dof_; ++k) {
+        jrow_.col(structural_ + g * dof_ + k) =
+            chain_.isFrozen(k) ? Eigen::Vector3d::Zero()
+                               : Eigen::Vector3d(jt_.col(k) * scale_values_[k]);
+      }
+    }
+    Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>>(J, 3, n).noalias() =
+        W * jrow_;
+    return;
+  }
+  g -= touch_groups_;
+  if (g < angle_groups_) {
+    const Touch& t = touches_[static_cast<std::size_t>(g)];
+    const Eigen::VectorXd& w = angle_weight_[static_cast<std::size_t>(g)];
+    const double* q = x + structural_ + g * dof_;
+    for (int k = 0; k < dof_; ++k) r[k] = w[k] * (q[k] - t.q[k]);
+    if (!J) return;
+    Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Jm(J, dof_,
+                                                                                          n);
+    Jm.setZero();
+    for (int k = 0; k < dof_; ++k) Jm(k, structural_ + g * dof_ + k) = w[k];
+    return;
+  }
+  g -= angle_groups_;
+  const LengthPrior& prior = spec_.priors[static_cast<std::size_t>(g)];
+  const int at = prior_index_[static_cast<std::size_t>(g)];
+  r[0] = (x[at] - prior.mean_mm) / prior.sigma_mm;
+  if (!J) return;
+  for (int c = 0; c < n; ++c) J[c] = 0.0;
+  J[at] = 1.0 / prior.sigma_mm;
+}
+
+Chain TouchProblem::chainAt(const Eigen::Ref<const Eigen::VectorXd>& x) const {
+  const Eigen::VectorXd xc = x;
+  apply(xc.data());
+  return chain_;
+}
+
+Eigen::VectorXd TouchProblem::touchPosture(int i,
+                                           const Eigen::Ref<const Eigen::VectorXd>& x) const {
+  if (spec_.errors_in_variables) return x.segment(structural_ + i * dof_, dof_);
+  return touches_[static_cast<std::size_t>(i)].q;
+}
+
+Eigen::MatrixXd TouchProblem::touchErrors(const Eigen::Ref<const Eigen::VectorXd>& x) const {
+  const Eigen::VectorXd xc = x;
+  apply(xc.data());
+  Eigen::MatrixXd out(static_cast<Eigen::Index>(touches_.size()), 3);
+  for (std::size_t i = 0; i < touches_.size(); ++i) {
+    forwardKinematics(chain_, data_, touchPosture(static_cast<int>(i), xc));
+    out.row(static_cast<Eigen::Index>(i)) =
+        (data_.endPosition() - touches_[i].target_mm).transpose();
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Solver reports and options
+
+std::string SolveReport::briefReport() const {
+  return format("%s: %s (%s), %d iterations, %d evaluations, cost %.6g -> %.6g, %.3f s",
+                solver.c_str(), converged ? "converged" : "NOT converged", termination.c_str(),
+                iterations, evaluations, initial_cost, final_cost, seconds);
+}
+
+nlohmann::ordered_json SolveReport::toJson() const {
+  nlohmann::ordered_json j;
+  j["converged"] = converged;
+  j["termination"] = termination;
+  j["iterations"] = iterations;
+  j["evaluations"] = evaluations;
+  j["initial_cost"] = initial_cost;
+  j["final_cost"] = final_cost;
+  j["seconds"] = seconds;
+  return j;
+}
+
+std::string joinOptionProblems(const std::vector<std::string>& problems) {
+  if (problems.size() == 1) return problems.front();
+  std::string out = format("%zu problems with the solver options:", problems.size());
+  for (const auto& p : problems) out += "\n  " + p;
+  return out;
+}
+
+void SolverPlugin::checkOptions(const nlohmann::json& options, const std::string& where) const {
+  const auto problems = validateOptions(options, where);
+  if (!problems.empty()) throw ConfigError(joinOptionProblems(problems));
+}
+
+namespace {
+const nlohmann::json kEmptyOptions = nlohmann::json::object();
+}
+
+OptionsReader::OptionsReader(const nlohmann::json& options, std::string where)
+    : options_(&options), where_(std::move(where)) {
+  if (options.is_null()) {
+    options_ = &kEmptyOptions;
+  } else if (!options.is_object()) {
+    problems_.push_back(where_ + ": expected an object of solver options, got " + options.dump());
+    options_ = &kEmptyOptions;
+  }
+}
+
+bool OptionsReader::has(const std::string& key) const { return options_->contains(key); }
+
+double OptionsReader::number(const std::string& key, double fallback, double lo, double hi,
+                             bool lo_open) {
+  known_.push_back(key);
+  if (!has(key)) return fallback;
+  const auto& v = (*options_)[key];
+  const std::string range = format("%s%g, %g]", lo_open ? "(" : "[", lo, hi);
+  if (!v.is_number()) {
+    problems_.push_back(format("%s/%s: expected a number in %s, got %s", where_.c_str(),
+                               key.c_str(), range.c_str(), v.dump().c_str()));
+    return fallback;
+  }
+  const double d = v.get<double>();
+  if (!std::isfinite(d) || d > hi || (lo_open ? d <= lo : d < lo)) {
+    problems_.push_back(format("%s/%s: expected a number in %s, got %s", where_.c_str(),
+                               key.c_str(), range.c_str(), v.dump().c_str()));
+    return fallback;
+  }
+  return d;
+}
+
+int OptionsReader::integer(const std::string& key, int fallback, int lo, int hi) {
+  known_.push_back(key);
+  if (!has(key)) return fallback;
+  const auto& v = (*options_)[key];
+  bool ok = v.is_number_integer();
+  if (!ok && v.is_number_float()) {
+    const double d = v.get<double>();
+    ok = std::isfinite(d) && std::floor(d) == d;
+  }
+  if (ok) {
+    const double d = v.get<double>();
+    if (d >= lo && d <= hi) return static_cast<int>(d);
+  }
+  problems_.push_back(format("%s/%s: expected an integer in %d..%d, got %s", where_.c_str(),
+                             key.c_str(), lo, hi, v.dump().c_str()));
+  return fallback;
+}
+
+std::string OptionsReader::choice(const std::string& key, const std::string& fallback,
+                                  const std::vector<std::string>& choices) {
+  known_.push_back(key);
+  if (!has(key)) return fallback;
+  const auto& v = (*options_)[key];
+  if (v.is_string()) {
+    for (const auto& c : choices) {
+      if (c == v.get<std::string>()) return c;
+    }
+  }
+  std::string list;
+  for (const auto& c : choices) list += (list.empty() ? "" : ", ") + c;
+  problems_.push_back(format("%s/%s: expected one of %s, got %s", where_.c_str(), key.c_str(),
+                             list.c_str(), v.dump().c_str()));
+  return fallback;
+}
+
+std::vector<std::string> OptionsReader::finish() {
+  std::string list;
+  for (const auto& k : known_) list += (list.empty() ? "" : ", ") + k;
+  if (list.empty()) list = "none (this solver takes no options)";
+  for (const auto& item : options_->items()) {
+    bool known = false;
+    for (const auto& k : known_) known = known || k == item.key();
+    if (!known) {
+      problems_.push_back(format("%s/%s: unknown option \"%s\"; known: %s", where_.c_str(),
+                                 item.key().c_str(), item.key().c_str(), list.c_str()));
+    }
+  }
+  return problems_;
+}
+
+}  // namespace kincal

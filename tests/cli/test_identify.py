@@ -1,0 +1,147 @@
+#!/usr/bin/python3
+"""Drives `kincal identify` from outside, as a user would: touches made with `kincal fk`, then
+every solver, the --json shape, the refusals and the exit codes."""
+import json
+import math
+import os
+import random
+import subprocess
+import sys
+import tempfile
+
+KINCAL = sys.argv[1]
+FAILURES = []
+TRUTH = {"shoulder_height": 1520.0, "shoulder_offset": 210.0, "upper_arm": 350.0, "forearm": 300.0, "club": 900.0}
+PARAMS = list(TRUTH)
+
+
+def run(*args):
+    p = subprocess.run([KINCAL, *args], capture_output=True, text=True, timeout=120)
+    return p.returncode, p.stdout, p.stderr
+
+
+def check(condition, what):
+    if not condition:
+        FAILURES.append(what)
+        print("FAIL:", what)
+
+
+def fk(model, q, params):
+    args = ["fk", "--model", model, "--q", ",".join(repr(v) for v in q), "--json"]
+    for k, v in params.items():
+        args += ["--param", f"{k}={v}"]
+    code, out, err = run(*args)
+    assert code == 0, err
+    return json.loads(out)["end"]["position"]
+
+
+def touches(model, n, seed, params=TRUTH):
+    rng = random.Random(seed)
+    dof = {"dh6": 6, "dh4": 4}[model]
+    out = []
+    for i in range(n):
+        q = [rng.uniform(-0.6, 0.6) for _ in range(dof)]
+        if model == "dh6":
+            q[3] = rng.uniform(0.1, 1.2)  # elbow flexion range starts at -10°
+        out.append({"id": f"I{i + 1}", "target": fk(model, q, params), "q": q})
+    return out
+
+
+def write(doc):
+    f = tempfile.NamedTemporaryFile("w", suffix=".json", delete=False)
+    json.dump(doc, f)
+    f.close()
+    return f.name
+
+
+def identify(path, *extra):
+    return run("identify", "--model", extra[0], "--touches", path, *extra[1:])
+
+
+six = write({"touches": touches("dh6", 5, 1)})
+
+# Every solver recovers the truth; --json is exactly one object of the documented shape.
+for solver, tol in (("ceres_lm", 1e-6), ("linear_qr", 1e-6), ("nlopt_simplex", 1e-4)):
+    code, out, err = identify(six, "dh6", "--solver", solver, "--json")
+    check(code == 0, f"{solver}: exit {code}: {err}")
+    if code != 0:
+        continue
+    doc = json.loads(out)
+    check(list(doc) == ["model", "solver", "params", "singular_values", "condition", "o1", "o3", "residuals_mm",
+                        "report"], f"{solver}: keys {list(doc)}")
+    check(doc["model"] == "dh6" and doc["solver"] == solver, f"{solver}: model/solver {doc['model']} {doc['solver']}")
+    check(sorted(doc["params"]) == sorted(PARAMS), f"{solver}: params {list(doc['params'])}")
+    for name, value in TRUTH.items():
+        p = doc["params"][name]
+        check(list(p) == ["value", "sigma"], f"{solver}: {name} keys {list(p)}")
+        check(abs(p["value"] - value) < tol, f"{solver}: {name} = {p['value']}, expected {value}")
+    check(len(doc["singular_values"]) == 5, f"{solver}: singular values {doc['singular_values']}")
+    check(doc["condition"] >= 1.0 and doc["o1"] > 0 and doc["o3"] > 0, f"{solver}: diagnostics")
+    check(abs(doc["condition"] - doc["singular_values"][0] / doc["singular_values"][-1]) < 1e-6 * doc["condition"],
+          f"{solver}: condition is not smax/smin")
+    check(len(doc["residuals_mm"]) == 5 and max(doc["residuals_mm"]) < tol, f"{solver}: residuals {doc['residuals_mm']}")
+    rep = doc["report"]
+    check(list(rep) == ["converged", "termination", "iterations", "evaluations", "initial_cost", "final_cost",
+                        "seconds"], f"{solver}: report keys {list(rep)}")
+    check(rep["converged"] is True and isinstance(rep["termination"], str) and rep["termination"],
+          f"{solver}: report {rep}")
+    check(rep["iterations"] >= 1 and rep["evaluations"] >= 1 and rep["initial_cost"] > rep["final_cost"] >= 0
+          and rep["seconds"] >= 0, f"{solver}: report counters {rep}")
+
+# Text output names every parameter with ± and the report.
+code, out, err = identify(six, "dh6")
+check(code == 0 and "upper_arm" in out and "±" in out and "condition" in out and "ceres_lm:" in out,
+      f"text output: {code} {out} {err}")
+
+# --free: only those; the others stay at the model's defaults (so the fit is not exact).
+code, out, err = identify(six, "dh6", "--free", "upper_arm,forearm", "--json")
+doc = json.loads(out) if code == 0 else {}
+check(code == 0 and list(doc.get("params", {})) == ["upper_arm", "forearm"], f"--free: {code} {out} {err}")
+
+# Options: KEY=VALUE, JSON values; unknown keys and bad values exit 2 naming the key.
+code, out, err = identify(six, "dh6", "--option", "strategy=dogleg", "--option", "max_iterations=80", "--json")
+check(code == 0, f"--option: {code} {err}")
+code, out, err = identify(six, "dh6", "--option", "max_iteration=80")
+check(code == 2 and "--option/max_iteration: unknown option" in err, f"unknown option: {code} {err}")
+code, out, err = identify(six, "dh6", "--solver", "nlopt_simplex", "--option", "xtol_rel=-1")
+check(code == 2 and "--option/xtol_rel: expected a number in [0, 1], got -1" in err, f"bad value: {code} {err}")
+
+# Not converged: exit 3, and the report says so.
+code, out, err = identify(six, "dh6", "--solver", "nlopt_simplex", "--option", "maxeval=10", "--json")
+check(code == 3, f"not converged: exit {code}")
+if out.strip():
+    check(json.loads(out)["report"]["converged"] is False, "not converged: report")
+
+# Refusals (exit 3, exact messages).
+four = write({"touches": touches("dh4", 4, 2)})
+code, out, err = identify(four, "dh4", "--free", "forearm,club")
+check(code == 3 and "forearm and club are identifiable only as their sum in dh4" in err, f"dh4 sum: {code} {err}")
+code, out, err = identify(four, "dh4", "--free", "shoulder_height,shoulder_offset", "--json")
+check(code == 0, f"dh4 shoulder: {code} {err}")
+t = touches("dh6", 1, 3)
+same = write({"touches": [t[0], dict(t[0], id="I2")]})
+code, out, err = identify(same, "dh6", "--free", "upper_arm,forearm")
+check(code == 3 and "identify: touches I1 and I2 are identical (same target and joint angles); expected distinct touches"
+      in err, f"identical: {code} {err}")
+code, out, err = identify(write({"touches": touches("dh6", 1, 4)}), "dh6")
+check(code == 3 and "identify: 1 touches give 3 equations for 5 unknowns (shoulder_height, shoulder_offset, upper_arm, "
+      "forearm and club); expected at least 5 equations" in err, f"too few: {code} {err}")
+
+# Bad input: exit 2.
+code, out, err = identify("/nonexistent.json", "dh6")
+check(code == 2 and "cannot open" in err, f"missing file: {code} {err}")
+bad = write({"touches": [{"id": "I1", "target": [0, 0], "q": [0] * 6}]})
+code, out, err = identify(bad, "dh6")
+check(code == 2 and "/touches/0/target: expected 3 numbers (mm), got 2" in err, f"bad target: {code} {err}")
+bad = write({"touches": [{"id": "I1", "target": [0, 0, 0], "q": [0] * 5}]})
+code, out, err = identify(bad, "dh6")
+check(code == 2 and "/touches/0/q: expected 6 joint angles for dh6, got 5" in err, f"bad q: {code} {err}")
+code, out, err = identify(six, "dh6", "--free", "forarm")
+check(code == 2 and "unknown parameter \"forarm\"" in err, f"bad free: {code} {err}")
+code, out, err = identify(six, "dh6", "--solver", "nope")
+check(code == 2, f"bad solver: {code} {err}")
+code, out, err = run("identify", "--touches", six)
+check(code == 2 and "--model is required" in err, f"no model: {code} {err}")
+
+print(f"{len(FAILURES)} failures")
+sys.exit(1 if FAILURES else 0)

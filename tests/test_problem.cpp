@@ -1,0 +1,310 @@
+// The least-squares problem of touches: analytic Jacobian against central differences, linearity,
+// weights, robust losses, diagnostics and the identifiability refusals.
+#include <doctest/doctest.h>
+
+#include <Eigen/Dense>
+#include <random>
+
+#include "estimation_fixtures.hpp"
+#include "kincal/error.hpp"
+#include "kincal/estimate.hpp"
+#include "kincal/problem.hpp"
+#include "kincal/stages.hpp"
+
+using namespace kincal;
+using fixtures::kDeg;
+
+namespace {
+
+/// max |J_analytic − J_central| / (1 + |J|) over the whole Jacobian.
+double jacobianError(const Problem& problem, const Eigen::VectorXd& x) {
+  Eigen::VectorXd r;
+  Eigen::MatrixXd J;
+  problem.evaluate(x, r, &J);
+  const int n = problem.parameterCount();
+  double worst = 0;
+  for (int c = 0; c < n; ++c) {
+    const double h = 1e-6 * std::max(1.0, std::abs(x[c]));
+    Eigen::VectorXd xp = x, xm = x, rp, rm;
+    xp[c] += h;
+    xm[c] -= h;
+    problem.evaluate(xp, rp, nullptr);
+    problem.evaluate(xm, rm, nullptr);
+    const Eigen::VectorXd fd = (rp - rm) / (2 * h);
+    for (Eigen::Index i = 0; i < fd.size(); ++i) {
+      worst = std::max(worst, std::abs(fd[i] - J(i, c)) / (1.0 + std::abs(J(i, c))));
+    }
+  }
+  return worst;
+}
+
+std::vector<Touch> someTouches(const ModelDescription& model, int count, std::uint64_t seed) {
+  fixtures::TouchSpec spec;
+  spec.count = count;
+  spec.use_ik = false;
+  return fixtures::simulate(model, model.defaults(), spec, seed);
+}
+
+}  // namespace
+
+TEST_CASE("analytic Jacobian against central differences: every kind of unknown, every model") {
+  for (const std::string name : {"dh12", "dh11", "dh6", "dh4"}) {
+    CAPTURE(name);
+    const ModelDescription model = builtin::byName(name);
+    Chain chain(model);
+    Eigen::VectorXd offsets = Eigen::VectorXd::Constant(chain.dof(), 0.03);
+    Eigen::VectorXd scales = Eigen::VectorXd::Constant(chain.dof(), 1.02);
+    chain.setJointOffsets(offsets);
+    chain.setJointScales(scales);
+    auto touches = someTouches(model, 5, 7);
+    std::mt19937_64 rng(3);
+    touches = fixtures::addNoise(touches, 0.01, 1.0, rng);
+    touches[1].q_spread = Eigen::VectorXd::Constant(chain.dof(), 0.004);
+    touches[2].position_sigma_mm = 1.5;
+    ProblemSpec spec;
+    spec.free = {"shoulder_height", "upper_arm"};
+    spec.joint_offsets = {1, 2, 3};
+    spec.joint_scales = {2, 4};
+    spec.priors = {{"upper_arm", 300.0, 20.0}};
+    for (const bool eiv : {false, true}) {
+      CAPTURE(eiv);
+      spec.errors_in_variables = eiv;
+      spec.angle_sigma_rad = eiv ? 0.01 : 0.0;
+      spec.position_sigma_mm = eiv ? 2.0 : 0.0;
+      const TouchProblem problem(chain, touches, spec, "test");
+      CHECK_FALSE(problem.isLinear());
+      CHECK(problem.structuralCount() == 7);
+      CHECK(problem.parameterCount() == 7 + (eiv ? 5 * chain.dof() : 0));
+      CHECK(problem.residualCount() == 15 + (eiv ? 5 * chain.dof() : 0) + 1);
+      Eigen::VectorXd x = problem.initial();
+      for (Eigen::Index i = 0; i < x.size(); ++i) x[i] += 0.001 * static_cast<double>(i % 5);
+      CHECK(jacobianError(problem, x) < 1e-6);
+    }
+  }
+}
+
+TEST_CASE("lengths alone give a linear problem; residuals are affine in them") {
+  const ModelDescription model = builtin::dh6();
+  const Chain chain(model);
+  const auto touches = someTouches(model, 4, 9);
+  ProblemSpec spec;
+  spec.free = {"shoulder_height", "shoulder_offset", "upper_arm", "forearm", "club"};
+  const TouchProblem linear(chain, touches, spec, "t");
+  CHECK(linear.isLinear());
+  CHECK(linear.parameterNames() == std::vector<std::string>{"shoulder_height", "shoulder_offset",
+                                                            "upper_arm", "forearm", "club"});
+  // r(x0 + d) = r(x0) + J d exactly (to round-off) for a large step.
+  Eigen::VectorXd r0, r1;
+  Eigen::MatrixXd J;
+  linear.evaluate(linear.initial(), r0, &J);
+  Eigen::VectorXd d(5);
+  d << 100, -50, 30, 20, -80;
+  linear.evaluate(linear.initial() + d, r1, nullptr);
+  CHECK((r1 - r0 - J * d).cwiseAbs().maxCoeff() < 1e-9);
+  spec.loss = {LossKind::kHuber, 5.0};
+  CHECK_FALSE(TouchProblem(chain, touches, spec, "t").isLinear());
+  spec.loss = {};
+  spec.joint_scales = {3};
+  const TouchProblem scaled(chain, touches, spec, "t");
+  CHECK_FALSE(scaled.isLinear());
+  CHECK(scaled.parameterNames().back() == "scale_shoulder_flexion");
+}
+
+TEST_CASE(
+    "touch weights: the position covariance from σ_p and the angle spread whitens the residual") {
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  auto touches = someTouches(model, 1, 13);
+  touches[0].target_mm += Eigen::Vector3d(3, -4, 5);
+  touches[0].position_sigma_mm = 2.0;
+  touches[0].q_spread = Eigen::VectorXd::Constant(6, 0.01);
+  ProblemSpec spec;
+  spec.free = {"upper_arm"};
+  const TouchProblem problem(chain, touches, spec, "t");
+  CHECK(problem.noiseModelKnown());
+  Eigen::VectorXd r;
+  problem.evaluate(problem.initial(), r, nullptr);
+  ChainData data(chain);
+  forwardKinematics(chain, data, touches[0].q);
+  Eigen::Matrix3Xd Jq(3, 6);
+  jointJacobian(chain, data, Jq);
+  const Eigen::Matrix3d cov = 4.0 * Eigen::Matrix3d::Identity() + 1e-4 * Jq * Jq.transpose();
+  const Eigen::Vector3d e = data.endPosition() - touches[0].target_mm;
+  // ‖W e‖² is the Mahalanobis distance eᵀ Σ⁻¹ e (Σ plus the 1e-3 mm floor).
+  const double mahalanobis = e.dot((cov + 1e-6 * Eigen::Matrix3d::Identity()).inverse() * e);
+  CHECK(r.squaredNorm() == doctest::Approx(mahalanobis).epsilon(1e-10));
+  spec.weight_touches = false;
+  const TouchProblem plain(chain, touches, spec, "t");
+  CHECK_FALSE(plain.noiseModelKnown());
+  plain.evaluate(plain.initial(), r, nullptr);
+  CHECK(r.norm() == doctest::Approx(e.norm()).epsilon(1e-12));
+}
+
+TEST_CASE("robust losses: values and derivatives (Ceres' conventions)") {
+  for (const LossKind kind : {LossKind::kNone, LossKind::kHuber, LossKind::kCauchy}) {
+    CAPTURE(toString(kind));
+    const RobustLoss loss{kind, 2.0};
+    for (const double s : {0.5, 3.0, 10.0, 400.0}) {
+      double rho[3], rp[3], rm[3];
+      loss.evaluate(s, rho);
+      const double h = 1e-5 * s;
+      loss.evaluate(s + h, rp);
+      loss.evaluate(s - h, rm);
+      CHECK(rho[1] == doctest::Approx((rp[0] - rm[0]) / (2 * h)).epsilon(1e-6));
+      CHECK(rho[2] == doctest::Approx((rp[1] - rm[1]) / (2 * h)).epsilon(1e-4));
+      if (kind == LossKind::kNone || s < 4.0)
+        CHECK(rho[0] == doctest::Approx(kind == LossKind::kCauchy ? 4.0 * std::log1p(s / 4.0) : s));
+    }
+  }
+  double rho[3];
+  RobustLoss{LossKind::kHuber, 2.0}.evaluate(100.0, rho);
+  CHECK(rho[0] == doctest::Approx(2 * 2.0 * 10.0 - 4.0));
+  RobustLoss{LossKind::kCauchy, 2.0}.evaluate(100.0, rho);
+  CHECK(rho[0] == doctest::Approx(4.0 * std::log(26.0)));
+  CHECK(std::string(toString(lossKindFromString("huber", "/x"))) == "huber");
+  CHECK_THROWS_WITH_AS(lossKindFromString("tukey", "/solver/options/loss"),
+                       "/solver/options/loss: unknown loss \"tukey\"; expected none, huber, cauchy",
+                       ConfigError);
+}
+
+TEST_CASE("robust cost and gradient") {
+  const ModelDescription model = builtin::dh6();
+  const Chain chain(model);
+  std::mt19937_64 rng(17);
+  const auto touches = fixtures::addNoise(someTouches(model, 6, 15), 0.02, 5.0, rng);
+  ProblemSpec spec;
+  spec.free = {"shoulder_height", "upper_arm", "club"};
+  spec.joint_offsets = {2};
+  spec.loss = {LossKind::kCauchy, 3.0};
+  const TouchProblem problem(chain, touches, spec, "t");
+  const Eigen::VectorXd x = problem.initial();
+  Eigen::VectorXd g;
+  const double f = problem.costAndGradient(x, g);
+  CHECK(f == doctest::Approx(problem.cost(x)));
+  for (int c = 0; c < problem.parameterCount(); ++c) {
+    const double h = 1e-6 * std::max(1.0, std::abs(x[c]));
+    Eigen::VectorXd xp = x, xm = x;
+    xp[c] += h;
+    xm[c] -= h;
+    CHECK(g[c] == doctest::Approx((problem.cost(xp) - problem.cost(xm)) / (2 * h)).epsilon(1e-5));
+  }
+}
+
+TEST_CASE("diagnostics: covariance (JᵀJ)⁻¹σ̂², correlation, singular values, condition, O1, O3") {
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  std::mt19937_64 rng(23);
+  const auto touches = fixtures::addNoise(someTouches(model, 6, 19), 0.5 * kDeg, 2.0, rng);
+  const Estimate e = identify(model, touches, IdentifyOptions{}, *fixtures::solver("linear_qr"));
+  REQUIRE(e.report.converged);
+  // Independent: the unscaled Jacobian at the solution.
+  chain.setParameters(e.values);
+  ProblemSpec spec;
+  spec.free = e.names;
+  const TouchProblem problem(chain, touches, spec, "t");
+  Eigen::VectorXd r;
+  Eigen::MatrixXd J;
+  problem.evaluate(problem.initial(), r, &J);
+  const double sigma2 = r.squaredNorm() / (18 - 5);
+  const Eigen::MatrixXd cov = (J.transpose() * J).inverse() * sigma2;
+  CHECK(e.sigma2 == doctest::Approx(sigma2));
+  CHECK((e.covariance - cov).cwiseAbs().maxCoeff() < 1e-9 * cov.cwiseAbs().maxCoeff());
+  CHECK((e.sigma - cov.diagonal().cwiseSqrt()).cwiseAbs().maxCoeff() < 1e-9);
+  for (int i = 0; i < 5; ++i) {
+    CHECK(e.correlation(i, i) == doctest::Approx(1.0));
+    for (int j = 0; j < 5; ++j)
+      CHECK(e.correlation(i, j) == doctest::Approx(cov(i, j) / std::sqrt(cov(i, i) * cov(j, j))));
+  }
+  const Eigen::VectorXd scale = J.colwise().norm().cwiseInverse();
+  const Eigen::VectorXd s =
+      Eigen::JacobiSVD<Eigen::MatrixXd>(J * scale.asDiagonal()).singularValues();
+  CHECK((e.singular_values - s).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK(e.condition == doctest::Approx(s[0] / s[4]));
+  CHECK(e.o3 == doctest::Approx(s[4]));
+  CHECK(e.o1 == doctest::Approx(std::pow(s.prod(), 0.2) / std::sqrt(18.0)));
+  CHECK(e.residuals_mm.rows() == 6);
+  CHECK(e.residualNorms().norm() == doctest::Approx(r.norm()));
+  CHECK(e.touch_ids == std::vector<std::string>{"T1", "T2", "T3", "T4", "T5", "T6"});
+}
+
+TEST_CASE("refusals: each with its exact message") {
+  const ModelDescription dh4 = builtin::dh4();
+  const ModelDescription dh6 = builtin::dh6();
+  const auto& lr = *fixtures::solver("linear_qr");
+  IdentifyOptions o;
+  o.free = {"forearm", "club"};
+  CHECK_THROWS_WITH_AS(identify(dh4, someTouches(dh4, 4, 3), o, lr),
+                       "identify: forearm and club are identifiable only as their sum in dh4 "
+                       "(hint: free one of them, "
+                       "or identify them on a model that separates them)",
+                       IdentifiabilityError);
+  auto touches = someTouches(dh6, 2, 5);
+  touches[1].q = touches[0].q;
+  touches[1].target_mm = touches[0].target_mm;
+  o.free = {"upper_arm", "forearm"};
+  CHECK_THROWS_WITH_AS(
+      identify(dh6, touches, o, lr),
+      "identify: touches T1 and T2 are identical (same target and joint angles); expected distinct "
+      "touches (hint: touch another point or the same point in another posture)",
+      IdentifiabilityError);
+  o.free = {};
+  CHECK_THROWS_WITH_AS(
+      identify(dh6, someTouches(dh6, 1, 5), o, lr),
+      "identify: 1 touches give 3 equations for 5 unknowns (shoulder_height, shoulder_offset, "
+      "upper_arm, forearm and club); expected at least 5 equations (hint: add touches or free "
+      "fewer "
+      "parameters)",
+      IdentifiabilityError);
+  // A rank-deficient Jacobian: the club's roll offset never moves the end point.
+  Estimate identified;
+  identified.lengths_mm = fixtures::lengthsOf(dh6, dh6.defaults());
+  CalibrateOptions c;
+  c.free = {"upper_arm"};
+  c.joint_offsets = {6};
+  CHECK_THROWS_WITH_AS(
+      calibrate(dh6, someTouches(dh6, 4, 8), identified, c, *fixtures::solver("ceres_lm")),
+      "calibrate: the touches cannot identify offset_club_roll: it changes the end position at "
+      "none "
+      "of them (hint: add touches that move it, or do not free it)",
+      IdentifiabilityError);
+  // Scale factors with every measured angle zero cannot be told from the lengths.
+  auto zero = someTouches(dh6, 4, 9);
+  for (auto& t : zero) t.q[1] = 0.0;
+  c.joint_offsets = {};
+  c.joint_scales = {2};
+  CHECK_THROWS_WITH_AS(calibrate(dh6, zero, identified, c, *fixtures::solver("ceres_lm")),
+                       "calibrate: the touches cannot identify scale_shoulder_abduction: it "
+                       "changes the end position "
+                       "at none of them (hint: add touches that move it, or do not free it)",
+                       IdentifiabilityError);
+  // Collinear information: one touch, three lengths along the same line at home.
+  Touch home;
+  home.id = "H";
+  home.q = Eigen::VectorXd::Zero(6);
+  {
+    Chain chain(dh6);
+    ChainData data(chain);
+    forwardKinematics(chain, data, home.q);
+    home.target_mm = data.endPosition();
+  }
+  o.free = {"upper_arm", "forearm", "club"};
+  CHECK_THROWS_WITH_AS(
+      identify(dh6, {home}, o, lr),
+      "identify: the touches cannot identify upper_arm, forearm and club separately: 2 "
+      "combinations, "
+      "e.g. -1·upper_arm + 1·club does not change any touch residual (smallest scaled singular "
+      "value "
+      "0, largest 1.73; hint: add touches in other postures or free fewer parameters)",
+      IdentifiabilityError);
+  // Bad inputs are InputErrors, not identifiability.
+  o.free = {"forarm"};
+  CHECK_THROWS_WITH_AS(identify(dh6, someTouches(dh6, 3, 1), o, lr),
+                       "identify: free parameter 1: unknown parameter \"forarm\" for dh6; known: "
+                       "shoulder_height (d1), "
+                       "shoulder_offset (a1), upper_arm (a3), forearm (a4), club (d6)",
+                       InputError);
+  o.free = {};
+  o.touches = {"T1", "X9"};
+  CHECK_THROWS_WITH_AS(identify(dh6, someTouches(dh6, 3, 1), o, lr),
+                       "identify: touch 2: unknown touch \"X9\"; known: T1, T2, T3", InputError);
+}
