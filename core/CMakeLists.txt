@@ -9,7 +9,10 @@ target_include_directories(kincal PUBLIC
 # Public headers include Eigen, nlohmann/json and Boost (config, DLL alias): PUBLIC.
 target_link_libraries(kincal
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json Boost::headers
-  PRIVATE kincal_warnings ${CMAKE_DL_LIBS})
+  PRIVATE kincal_warnings ${CMAKE_DL_LIBS} ${HDF5_C_LIBRARIES})
+# HDF5 for the result writer alone (core/src/results.cpp); no public header includes it.
+target_include_directories(kincal SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(kincal PRIVATE ${HDF5_C_DEFINITIONS})
 target_compile_definitions(kincal PRIVATE
   BOOST_DLL_USE_STD_FS
   KINCAL_BUILD_PLUGIN_DIR="${KINCAL_PLUGIN_OUTPUT_DIR}"

@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# The demo: what `make demo` runs once the build is done. Until the pipeline exists (a later
-# issue) it shows the plugins and the forward kinematics of the thesis home posture.
+# The demo: what `make demo` runs once the build is done — the pipeline on a shipped sample session
+# (configs/demo.json: dh6, gyro_adc, ceres_lm; identify → calibrate → trajectory) into HDF5, then a
+# look at the result file. --force, so a second `make demo` works.
 set -euo pipefail
 build=${1:-build}
-kincal="$build/kincal"
-echo "\$ kincal plugins"
-"$kincal" plugins
+kincal="$(cd "$build" && pwd)/kincal"
+cd "$(dirname "$0")/.."
+mkdir -p results
+echo "\$ kincal run configs/demo.json -o results/demo.h5 --force"
+"$kincal" run configs/demo.json -o results/demo.h5 --force
 echo
-echo "\$ kincal fk --model dh6 --q 0,0,0,0,0,0"
-"$kincal" fk --model dh6 --q 0,0,0,0,0,0
+echo "\$ kincal inspect results/demo.h5"
+"$kincal" inspect results/demo.h5

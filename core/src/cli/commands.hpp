@@ -24,5 +24,10 @@ int fkCommand(const Args& args);
 int identifyCommand(const Args& args);
 int simulateCommand(const Args& args);
 int readSensorCommand(const Args& args);
+int runCommand(const Args& args);
+int inspectCommand(const Args& args);
+int checkCommand(const Args& args);
+int compareCommand(const Args& args);
+int batchCommand(const Args& args);
 
 }  // namespace kincal::cli

@@ -30,6 +30,15 @@ const Command kCommands[] = {
      "simulate sessions of virtual subjects with known truth", kincal::cli::simulateCommand},
     {"read-sensor", "kincal read-sensor FILE [--json | --csv]", "show what kincal reads from a .lvm or CSV sensor file",
      kincal::cli::readSensorCommand},
+    {"run", "kincal run CONFIG [-o OUT.h5] [--set /json/pointer=VALUE]... [--force]",
+     "identify, calibrate and reconstruct the swing from a config; write HDF5", kincal::cli::runCommand},
+    {"compare", "kincal compare CONFIG --solvers a,b,name@{json},... [-o OUT.h5] [--set /ptr=VALUE]... [--force]",
+     "solve one config with several solvers side by side", kincal::cli::compareCommand},
+    {"batch", "kincal batch DATASET -o DIR [-j N] [--config CONFIG] [--set /ptr=VALUE]... [--force]",
+     "run every session of a dataset; one result each plus summary.csv and summary.h5", kincal::cli::batchCommand},
+    {"check", "kincal check RESULT --against GOLDEN [--rtol R] [--atol A]",
+     "compare result files (or folders) value by value", kincal::cli::checkCommand},
+    {"inspect", "kincal inspect RESULT [--tree]", "a readable summary of a result file", kincal::cli::inspectCommand},
 };
 
 void printHelp(std::ostream& out) {

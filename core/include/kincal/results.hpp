@@ -1,0 +1,86 @@
+/// @file
+/// Result files (HDF5, the layout of docs/pipeline.md). A result is held in memory as a tree of
+/// groups, attributes and datasets (`ResultGroup`); `writeResultFile` writes any tree and
+/// `readResultFile` reads any HDF5 file of numbers and strings back into one, so `kincal check`
+/// and `kincal inspect` work on every file kincal writes. Datasets are row-major, carry a
+/// `units` attribute, and strings are UTF-8, variable-length (h5py, h5dump and MATLAB read them).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace kincal {
+
+/// One attribute or dataset: numbers (floating or integer) or strings, of any shape.
+struct ResultValue {
+  enum class Kind { kNumber, kInteger, kString };
+  Kind kind = Kind::kNumber;
+  std::vector<std::size_t> dims;     ///< shape; empty = scalar
+  std::vector<double> numbers;       ///< kNumber / kInteger values, row-major
+  std::vector<std::string> strings;  ///< kString values, row-major
+  std::string units;  ///< datasets: the `units` attribute ("" when absent); attributes have none
+
+  /// Number of elements (1 for a scalar).
+  std::size_t size() const;
+  /// A scalar number / integer / string.
+  static ResultValue number(double v);
+  static ResultValue integer(long long v);
+  static ResultValue text(const std::string& s);
+  /// A 1-D dataset of numbers with units.
+  static ResultValue vector(const Eigen::VectorXd& v, const std::string& units);
+  /// A 1-D attribute or dataset of numbers from a fixed-size vector.
+  static ResultValue vector3(const Eigen::Vector3d& v, const std::string& units = "");
+  /// A 2-D dataset (rows × cols, written row-major) with units.
+  static ResultValue matrix(const Eigen::MatrixXd& m, const std::string& units);
+  /// A 1-D dataset of strings.
+  static ResultValue stringList(const std::vector<std::string>& s);
+  /// A 1-D dataset of integers with units.
+  static ResultValue integers(const std::vector<long long>& v, const std::string& units);
+
+  /// The values as a matrix (1-D: a column; scalar: 1 × 1). Throws InputError for strings.
+  Eigen::MatrixXd asMatrix() const;
+  /// A short text rendering: the scalar, the string, or "[r × c]".
+  std::string brief() const;
+};
+
+/// A group: attributes, datasets and sub-groups by name.
+struct ResultGroup {
+  std::map<std::string, ResultValue> attributes;
+  std::map<std::string, ResultValue> datasets;
+  std::map<std::string, ResultGroup> groups;
+
+  /// The group at `path` ("/a/b", "" or "/" = this one), or nullptr.
+  const ResultGroup* group(const std::string& path) const;
+  /// The dataset at `path` ("/a/b/name"), or nullptr.
+  const ResultValue* dataset(const std::string& path) const;
+  /// The attribute `name` of the group at `path`, or nullptr.
+  const ResultValue* attribute(const std::string& path, const std::string& name) const;
+};
+
+/// Writes `root` to `path` as HDF5: to `path.tmp` first, renamed on success; the temporary is
+/// removed on failure. An existing `path` is an IoError unless `force`. Every HDF5 call is
+/// checked; failures throw IoError naming the file, the object path and the HDF5 error stack.
+void writeResultFile(const std::string& path, const ResultGroup& root, bool force);
+
+/// Reads an HDF5 file (groups, datasets, attributes of numbers and strings) into a tree. Throws
+/// IoError naming the file, the object and the HDF5 error stack.
+ResultGroup readResultFile(const std::string& path);
+
+/// Options of `compareResults`.
+struct CompareOptions {
+  double rtol = 1e-9;  ///< relative tolerance
+  double atol = 1e-9;  ///< absolute tolerance: |a − b| ≤ atol + rtol·|b| agrees
+  /// Attributes and datasets left out of the comparison (by name, anywhere): run-dependent.
+  std::vector<std::string> ignore = {"created_utc", "seconds", "kincal_version"};
+};
+
+/// Compares two trees value by value; returns one line per difference (empty when they agree):
+/// `/identify/values[2]: 315.18 vs 315.19 (|diff| 0.01 > tol 3.2e-07)`, missing objects, shapes,
+/// kinds, units. NaN equals NaN.
+std::vector<std::string> compareResults(const ResultGroup& result, const ResultGroup& golden,
+                                        const CompareOptions& options);
+
+}  // namespace kincal

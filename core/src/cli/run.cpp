@@ -1,0 +1,233 @@
+// kincal run / inspect / check: one config through the pipeline into HDF5, and result files read
+// back.
+#include <boost/program_options.hpp>
+#include <cmath>
+#include <algorithm>
+#include <filesystem>
+#include <functional>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "kincal/config.hpp"
+#include "kincal/error.hpp"
+#include "kincal/format.hpp"
+#include "kincal/pipeline.hpp"
+#include "kincal/registry.hpp"
+#include "kincal/results.hpp"
+
+namespace po = boost::program_options;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace kincal::cli {
+
+namespace {
+
+po::variables_map parseArgs(const Args& args, const po::options_description& desc,
+                            const po::positional_options_description& positional, bool& help) {
+  po::options_description all = desc;
+  all.add_options()("help,h", "show this help");
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(all).positional(positional).run(), vm);
+  po::notify(vm);
+  help = vm.count("help") > 0;
+  return vm;
+}
+
+}  // namespace
+
+json loadRunConfig(const std::string& path, const std::vector<std::string>& sets) {
+  json doc = readConfigFile(path);
+  for (const auto& s : sets) applyConfigOverride(doc, s);
+  return doc;
+}
+
+int runCommand(const Args& args) {
+  po::options_description desc("kincal run");
+  desc.add_options()("config", po::value<std::string>(), "run config (JSON)")(
+      "output,o", po::value<std::string>(), "result file (HDF5); default: the config's output")(
+      "set", po::value<std::vector<std::string>>(), "override /json/pointer=VALUE (VALUE as JSON, else a string)")(
+      "force", "overwrite an existing result file")("quiet,q", "print nothing on success");
+  po::positional_options_description positional;
+  positional.add("config", 1);
+  bool help = false;
+  const auto vm = parseArgs(args, desc, positional, help);
+  if (help) {
+    std::cout << "usage: kincal run CONFIG [-o OUT.h5] [--set /ptr=VALUE]... [--force]\n\n" << desc;
+    return kExitOk;
+  }
+  if (!vm.count("config")) throw UsageError{"CONFIG is required"};
+  const std::string config_path = vm["config"].as<std::string>();
+  const json doc =
+      loadRunConfig(config_path, vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{});
+  std::string output = vm.count("output") ? vm["output"].as<std::string>() : "";
+  if (output.empty() && doc.is_object() && doc.contains("output") && doc["output"].is_string())
+    output = doc["output"].get<std::string>();
+  const bool force = vm.count("force") > 0;
+  // Refuse before the work, not after it.
+  if (!output.empty() && fs::exists(output) && !force) {
+    throw IoError(output + ": exists already; expected a new file (hint: --force to overwrite)");
+  }
+  PluginRegistry registry;
+  registry.scanDefault();
+  const RunResult run = runPipeline(doc, config_path, registry);
+  if (!output.empty()) {
+    const fs::path parent = fs::path(output).parent_path();
+    if (!parent.empty()) fs::create_directories(parent);
+    writeResultFile(output, resultTree(run), force);
+  }
+  if (!vm.count("quiet")) {
+    std::cout << runSummary(run);
+    if (!output.empty()) std::cout << "wrote " << output << "\n";
+  }
+  if (!run.converged()) {
+    std::cerr << "kincal run: a solve did not converge\n";
+    return kExitNotIdentifiable;
+  }
+  return kExitOk;
+}
+
+int inspectCommand(const Args& args) {
+  po::options_description desc("kincal inspect");
+  desc.add_options()("result", po::value<std::string>(), "result file (HDF5)")("tree", "list every object");
+  po::positional_options_description positional;
+  positional.add("result", 1);
+  bool help = false;
+  const auto vm = parseArgs(args, desc, positional, help);
+  if (help) {
+    std::cout << "usage: kincal inspect RESULT [--tree]\n\n" << desc;
+    return kExitOk;
+  }
+  if (!vm.count("result")) throw UsageError{"RESULT is required"};
+  const std::string path = vm["result"].as<std::string>();
+  const ResultGroup root = readResultFile(path);
+  auto attr = [&](const std::string& g, const std::string& name) {
+    const ResultValue* v = root.attribute(g, name);
+    return v ? v->brief() : std::string("-");
+  };
+  std::cout << path << ": kincal " << attr("/", "kincal_version") << ", created " << attr("/", "created_utc") << "\n";
+  if (root.group("/input")) {
+    std::cout << "input: session " << attr("/input", "session") << ", sensor " << attr("/input", "sensor_plugin") << " "
+              << attr("/input", "sensor_version") << "\n";
+    if (const ResultValue* files = root.dataset("/input/files")) {
+      const ResultValue* sha = root.dataset("/input/sha256");
+      for (std::size_t i = 0; i < files->strings.size(); ++i) {
+        std::cout << "  " << files->strings[i] << "  sha256 " << (sha && i < sha->strings.size() ? sha->strings[i].substr(0, 16) : "?")
+                  << "...\n";
+      }
+    }
+    if (const ResultValue* ids = root.dataset("/input/touches/ids")) {
+      std::string list;
+      for (const auto& s : ids->strings) list += (list.empty() ? "" : " ") + s;
+      std::cout << "  touches: " << list << "\n";
+    }
+  }
+  if (root.group("/model")) std::cout << "model: " << attr("/model", "name") << " " << attr("/model", "version") << "\n";
+  for (const char* stage : {"identify", "calibrate"}) {
+    const std::string g = std::string("/") + stage;
+    if (!root.group(g)) continue;
+    std::cout << stage << ": solver " << attr(g, "solver") << " " << attr(g, "solver_version") << ", converged "
+              << attr(g, "converged") << " (" << attr(g, "termination") << "), " << attr(g, "iterations")
+              << " iterations, final cost " << attr(g, "final_cost") << ", condition " << attr(g, "condition") << "\n";
+    const ResultValue* names = root.dataset(g + "/names");
+    const ResultValue* values = root.dataset(g + "/values");
+    const ResultValue* sigma = root.dataset(g + "/sigma");
+    const ResultValue* truth = root.dataset(g + "/truth");
+    if (!names || !values || !sigma) continue;
+    for (std::size_t i = 0; i < names->strings.size(); ++i) {
+      std::string line = format("  %-24s %12.4f ± %-9.4f", names->strings[i].c_str(), values->numbers[i], sigma->numbers[i]);
+      if (truth && std::isfinite(truth->numbers[i])) {
+        line += format("   truth %12.4f   error %+.4f", truth->numbers[i], values->numbers[i] - truth->numbers[i]);
+      }
+      std::cout << line << "\n";
+    }
+  }
+  if (root.group("/trajectory")) {
+    const std::string g = "/trajectory";
+    const ResultValue* t = root.dataset(g + "/t");
+    std::cout << "trajectory: swing " << attr(g, "swing") << ", " << (t ? t->size() : 0) << " samples, impact at sample "
+              << attr(g, "impact_index") << "\n";
+    std::cout << "  miss " << attr(g, "miss_mm") << " mm, impact speed " << attr(g, "impact_speed_mps") << " m/s ("
+              << attr(g, "impact_speed_mph") << " mph), swing plane " << attr(g, "swing_plane_deg") << " deg\n";
+    if (root.attribute(g, "truth_miss_mm")) {
+      std::cout << "  truth: miss " << attr(g, "truth_miss_mm") << " mm, impact speed "
+                << attr(g, "truth_impact_speed_mps") << " m/s; path error RMS " << attr(g, "rms_error_mm") << " mm\n";
+    }
+  }
+  if (vm.count("tree")) {
+    std::cout << "objects:\n";
+    std::function<void(const ResultGroup&, const std::string&)> walk = [&](const ResultGroup& g, const std::string& p) {
+      for (const auto& [name, v] : g.attributes) std::cout << "  " << (p.empty() ? "/" : p) << " @" << name << " = " << v.brief().substr(0, 60) << "\n";
+      for (const auto& [name, v] : g.datasets) std::cout << "  " << p << "/" << name << " " << v.brief() << " " << v.units << "\n";
+      for (const auto& [name, sub] : g.groups) walk(sub, p + "/" + name);
+    };
+    walk(root, "");
+  }
+  return kExitOk;
+}
+
+int checkCommand(const Args& args) {
+  po::options_description desc("kincal check");
+  desc.add_options()("result", po::value<std::string>(), "result file or folder")(
+      "against", po::value<std::string>(), "golden file or folder")(
+      "rtol", po::value<double>()->default_value(1e-6), "relative tolerance")(
+      "atol", po::value<double>()->default_value(1e-9), "absolute tolerance");
+  po::positional_options_description positional;
+  positional.add("result", 1);
+  bool help = false;
+  const auto vm = parseArgs(args, desc, positional, help);
+  if (help) {
+    std::cout << "usage: kincal check RESULT --against GOLDEN [--rtol R] [--atol A]\n\n" << desc;
+    return kExitOk;
+  }
+  if (!vm.count("result")) throw UsageError{"RESULT is required"};
+  if (!vm.count("against")) throw UsageError{"--against GOLDEN is required"};
+  CompareOptions o;
+  o.rtol = vm["rtol"].as<double>();
+  o.atol = vm["atol"].as<double>();
+  if (!(o.rtol >= 0) || !(o.atol >= 0)) throw UsageError{"--rtol and --atol must be >= 0"};
+  const fs::path result = vm["result"].as<std::string>();
+  const fs::path golden = vm["against"].as<std::string>();
+  std::vector<std::pair<fs::path, fs::path>> pairs;
+  int differing = 0;
+  if (fs::is_directory(golden)) {
+    if (!fs::is_directory(result)) throw InputError(result.string() + ": expected a folder (the golden is one)");
+    std::vector<fs::path> names;
+    for (const auto& entry : fs::directory_iterator(golden)) {
+      if (entry.path().extension() == ".h5") names.push_back(entry.path().filename());
+    }
+    std::sort(names.begin(), names.end());
+    if (names.empty()) throw InputError(golden.string() + ": no .h5 files in the golden folder");
+    for (const auto& name : names) {
+      if (!fs::exists(result / name)) {
+        std::cout << (result / name).string() << ": missing (the golden has it)\n";
+        ++differing;
+        continue;
+      }
+      pairs.emplace_back(result / name, golden / name);
+    }
+    for (const auto& entry : fs::directory_iterator(result)) {
+      if (entry.path().extension() == ".h5" && !fs::exists(golden / entry.path().filename())) {
+        std::cout << entry.path().string() << ": not in the golden\n";
+        ++differing;
+      }
+    }
+  } else {
+    pairs.emplace_back(result, golden);
+  }
+  for (const auto& [a, b] : pairs) {
+    const auto diffs = compareResults(readResultFile(a.string()), readResultFile(b.string()), o);
+    if (diffs.empty()) {
+      std::cout << a.string() << ": agrees with " << b.string() << "\n";
+    } else {
+      ++differing;
+      std::cout << a.string() << ": " << diffs.size() << " differences from " << b.string() << ":\n";
+      for (const auto& d : diffs) std::cout << "  " << d << "\n";
+    }
+  }
+  std::cout << format("%zu compared, %d differ (rtol %g, atol %g)\n", pairs.size(), differing, o.rtol, o.atol);
+  return differing == 0 ? kExitOk : 1;
+}
+
+}  // namespace kincal::cli

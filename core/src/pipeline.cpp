@@ -1,0 +1,416 @@
+#include "kincal/pipeline.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <limits>
+
+#include "kincal/chain.hpp"
+#include "kincal/error.hpp"
+#include "kincal/format.hpp"
+#include "kincal/model_plugin.hpp"
+#include "kincal/sensor_plugin.hpp"
+#include "kincal/solver_plugin.hpp"
+#include "kincal/stages.hpp"
+
+using nlohmann::json;
+
+namespace kincal {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+std::string utcNow() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buffer[32];
+  std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buffer;
+}
+
+/// An estimate of the model's defaults, to calibrate from when identification is left out.
+Estimate defaultsEstimate(const ModelDescription& model) {
+  Estimate e;
+  e.stage = "defaults";
+  e.model = model.name;
+  const Eigen::VectorXd d = model.defaults();
+  for (int i = 0; i < d.size(); ++i) e.lengths_mm[model.parameters[static_cast<std::size_t>(i)].name] = d[i];
+  return e;
+}
+
+Chain chainOf(const ModelDescription& model, const Estimate* e) {
+  Chain chain(model);
+  if (!e) return chain;
+  for (const auto& [name, value] : e->lengths_mm) {
+    if (model.parameterIndex(name) >= 0) chain.setParameter(name, value);
+  }
+  if (e->joint_offsets_rad.size() == model.dof()) chain.setJointOffsets(e->joint_offsets_rad);
+  if (e->joint_scales.size() == model.dof()) chain.setJointScales(e->joint_scales);
+  return chain;
+}
+
+}  // namespace
+
+bool RunResult::converged() const {
+  return (!identified || identified->report.converged) && (!calibrated || calibrated->report.converged);
+}
+
+std::map<std::string, double> RunResult::finalLengths() const {
+  if (calibrated) return calibrated->lengths_mm;
+  if (identified) return identified->lengths_mm;
+  return defaultsEstimate(model).lengths_mm;
+}
+
+RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry& registry) {
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<std::string> problems;
+  // plugin_dirs first: the plugin names are checked against what they hold.
+  if (doc.is_object() && doc.contains("plugin_dirs") && doc["plugin_dirs"].is_array()) {
+    for (std::size_t i = 0; i < doc["plugin_dirs"].size(); ++i) {
+      const json& d = doc["plugin_dirs"][i];
+      if (!d.is_string()) continue;  // parseRunConfig names it
+      try {
+        registry.scan(d.get<std::string>(), true);
+      } catch (const PluginError& e) {
+        problems.push_back(format("/plugin_dirs/%zu: %s", i, e.what()));
+      }
+    }
+  }
+  KnownPlugins known{registry.names(PluginKind::kModel), registry.names(PluginKind::kSolver),
+                     registry.names(PluginKind::kSensor)};
+  RunResult run;
+  run.config_where = where;
+  run.config = parseRunConfig(doc, known, problems);
+  const RunConfig& config = run.config;
+  auto isKnown = [](const std::vector<std::string>& names, const std::string& name) {
+    return !name.empty() && std::find(names.begin(), names.end(), name) != names.end();
+  };
+  std::shared_ptr<SolverPlugin> solver;
+  if (isKnown(known.solvers, config.solver.plugin)) {
+    solver = registry.createAs<SolverPlugin>(PluginKind::kSolver, config.solver.plugin);
+    run.solver_version = registry.find(PluginKind::kSolver, config.solver.plugin).version;
+    for (auto& p : solver->validateOptions(config.solver.options, "/solver/options")) problems.push_back(p);
+  }
+  bool model_ok = false;
+  if (isKnown(known.models, config.model.plugin)) {
+    try {
+      run.model = registry.createModel(config.model.plugin)->describe(config.model.options, "/model/options");
+      run.model_version = registry.find(PluginKind::kModel, config.model.plugin).version;
+      model_ok = true;
+      checkModelNames(config, run.model, problems);
+    } catch (const ConfigError& e) {
+      problems.push_back(e.what());
+    }
+  }
+  // Staged identification: each stage's model, and its parameter names.
+  std::vector<ModelDescription> stage_models;
+  if (config.identify) {
+    for (std::size_t k = 0; k < config.identify->stages.size(); ++k) {
+      const auto& stage = config.identify->stages[k];
+      if (!isKnown(known.models, stage.model.name)) continue;
+      ModelDescription m = registry.createModel(stage.model.name)->describe(json::object(), "/identify/stages");
+      for (std::size_t i = 0; i < stage.free.size(); ++i) {
+        if (m.parameterIndex(stage.free[i]) < 0) {
+          problems.push_back(format("/identify/stages/%zu/free/%zu: unknown parameter \"%s\"; known: %s", k, i,
+                                    stage.free[i].c_str(), m.parameterList().c_str()));
+        }
+      }
+      stage_models.push_back(std::move(m));
+    }
+  }
+  // The recording: only when what it depends on is good, so its errors are not noise.
+  if (model_ok && isKnown(known.sensors, config.sensor.plugin)) {
+    const auto sensor = registry.createAs<SensorPlugin>(PluginKind::kSensor, config.sensor.plugin);
+    run.sensor_version = registry.find(PluginKind::kSensor, config.sensor.plugin).version;
+    try {
+      run.recording = sensor->read(run.model, config.sensor.options, "/sensor");
+      checkRecordingNames(config, run.recording, problems);
+    } catch (const ConfigError& e) {
+      // Listed with the others; any other failure to read stands alone.
+      problems.push_back(e.what());
+    }
+  }
+  throwConfigProblems(where, problems);
+
+  const Estimate* last = nullptr;
+  if (config.identify) {
+    IdentifyOptions o = *config.identify;
+    for (std::size_t k = 0; k < o.stages.size(); ++k) o.stages[k].model = stage_models[k];
+    run.identified = identify(run.model, run.recording.touches, o, *solver);
+    last = &*run.identified;
+  }
+  if (config.calibrate) {
+    const Estimate from = last ? *last : defaultsEstimate(run.model);
+    run.calibrated = calibrate(run.model, run.recording.touches, from, *config.calibrate, *solver);
+    last = &*run.calibrated;
+  }
+  if (config.trajectory) {
+    run.trajectory = reconstructTrajectory(chainOf(run.model, last), run.recording, *config.trajectory);
+  }
+  run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return run;
+}
+
+Eigen::VectorXd estimateTruth(const Estimate& e, const std::optional<Truth>& truth, const ModelDescription& model) {
+  if (!truth) return {};
+  Eigen::VectorXd out = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(e.names.size()), kNaN);
+  for (std::size_t i = 0; i < e.names.size(); ++i) {
+    const std::string& name = e.names[i];
+    const auto it = truth->lengths_mm.find(name);
+    if (it != truth->lengths_mm.end()) {
+      out[static_cast<Eigen::Index>(i)] = it->second;
+      continue;
+    }
+    for (int k = 0; k < model.dof(); ++k) {
+      const std::string& joint = model.joints[static_cast<std::size_t>(k)].name;
+      if (name == "offset_" + joint && truth->joint_offsets_rad.size() == model.dof())
+        out[static_cast<Eigen::Index>(i)] = truth->joint_offsets_rad[k];
+      if (name == "scale_" + joint && truth->joint_scales.size() == model.dof())
+        out[static_cast<Eigen::Index>(i)] = truth->joint_scales[k];
+    }
+  }
+  return out;
+}
+
+ResultGroup estimateTree(const Estimate& e, const std::optional<Truth>& truth, const ModelDescription& model,
+                         const std::string& solver_version) {
+  ResultGroup g;
+  // Units per name: lengths mm, offsets rad, scales 1.
+  std::string units = "mm";
+  for (const auto& n : e.names) {
+    if (n.rfind("offset_", 0) == 0 || n.rfind("scale_", 0) == 0) units = "mm, rad or 1 by name (see names)";
+  }
+  g.datasets["names"] = ResultValue::stringList(e.names);
+  g.datasets["values"] = ResultValue::vector(e.values, units);
+  g.datasets["sigma"] = ResultValue::vector(e.sigma, units);
+  g.datasets["initial"] = ResultValue::vector(e.initial, units);
+  if (truth) g.datasets["truth"] = ResultValue::vector(estimateTruth(e, truth, model), units);
+  g.datasets["covariance"] = ResultValue::matrix(e.covariance, "product of the names' units");
+  g.datasets["correlation"] = ResultValue::matrix(e.correlation, "1");
+  g.datasets["singular_values"] = ResultValue::vector(e.singular_values, "1 (column-scaled Jacobian)");
+  g.datasets["residuals"] = ResultValue::matrix(e.residuals_mm, "mm");
+  g.datasets["touch_ids"] = ResultValue::stringList(e.touch_ids);
+  std::vector<std::string> length_names;
+  Eigen::VectorXd lengths(static_cast<Eigen::Index>(model.parameters.size()));
+  for (std::size_t i = 0; i < model.parameters.size(); ++i) {
+    length_names.push_back(model.parameters[i].name);
+    const auto it = e.lengths_mm.find(model.parameters[i].name);
+    lengths[static_cast<Eigen::Index>(i)] = it == e.lengths_mm.end() ? kNaN : it->second;
+  }
+  g.datasets["lengths"] = ResultValue::vector(lengths, "mm");
+  if (e.joint_offsets_rad.size() > 0) g.datasets["joint_offsets"] = ResultValue::vector(e.joint_offsets_rad, "rad");
+  if (e.joint_scales.size() > 0) g.datasets["joint_scales"] = ResultValue::vector(e.joint_scales, "1");
+  auto& a = g.attributes;
+  a["solver"] = ResultValue::text(e.report.solver);
+  a["solver_version"] = ResultValue::text(solver_version);
+  a["converged"] = ResultValue::integer(e.report.converged ? 1 : 0);
+  a["termination"] = ResultValue::text(e.report.termination);
+  a["iterations"] = ResultValue::integer(e.report.iterations);
+  a["evaluations"] = ResultValue::integer(e.report.evaluations);
+  a["initial_cost"] = ResultValue::number(e.report.initial_cost);
+  a["final_cost"] = ResultValue::number(e.report.final_cost);
+  a["seconds"] = ResultValue::number(e.report.seconds);
+  a["condition"] = ResultValue::number(e.condition);
+  a["o1"] = ResultValue::number(e.o1);
+  a["o3"] = ResultValue::number(e.o3);
+  a["sigma2"] = ResultValue::number(e.sigma2);
+  a["equations"] = ResultValue::integer(e.equations);
+  a["unknowns"] = ResultValue::integer(e.unknowns);
+  a["noise_model_known"] = ResultValue::integer(e.noise_model_known ? 1 : 0);
+  if (e.passes >= 0) a["passes"] = ResultValue::integer(e.passes);
+  return g;
+}
+
+namespace {
+
+void figuresAttributes(const PathFigures& f, const std::string& prefix, ResultGroup& g) {
+  auto& a = g.attributes;
+  a[prefix + "impact_index"] = ResultValue::integer(f.impact_index);
+  a[prefix + "impact_position"] = ResultValue::vector3(f.impact_position_mm, "mm");
+  a[prefix + "impact_fraction"] = ResultValue::number(f.impact_fraction);
+  a[prefix + "miss_mm"] = ResultValue::number(f.miss_mm);
+  a[prefix + "impact_speed_mps"] = ResultValue::number(f.impact_speed_mps);
+  a[prefix + "impact_speed_mph"] = ResultValue::number(f.impact_speed_mph);
+  a[prefix + "peak_speed_mps"] = ResultValue::number(f.peak_speed_mps);
+  a[prefix + "top_index"] = ResultValue::integer(f.top_index);
+  a[prefix + "swing_plane_deg"] = ResultValue::number(f.swing_plane_deg);
+  a[prefix + "swing_plane_normal"] = ResultValue::vector3(f.plane_normal);
+}
+
+}  // namespace
+
+ResultGroup resultTree(const RunResult& run) {
+  ResultGroup root;
+  root.attributes["kincal_version"] = ResultValue::text(KINCAL_VERSION);
+  root.attributes["schema_version"] = ResultValue::integer(kConfigSchemaVersion);
+  root.attributes["created_utc"] = ResultValue::text(utcNow());
+  root.attributes["config"] = ResultValue::text(run.config.document.dump(2));
+  root.attributes["seconds"] = ResultValue::number(run.seconds);
+  root.attributes["converged"] = ResultValue::integer(run.converged() ? 1 : 0);
+
+  const Recording& rec = run.recording;
+  ResultGroup& input = root.groups["input"];
+  input.attributes["session"] = ResultValue::text(rec.session);
+  input.attributes["subject"] = ResultValue::text(rec.subject);
+  input.attributes["sensor_plugin"] = ResultValue::text(run.config.sensor.plugin);
+  input.attributes["sensor_version"] = ResultValue::text(run.sensor_version);
+  std::vector<std::string> files, digests;
+  for (const auto& f : rec.files) {
+    files.push_back(f.path);
+    digests.push_back(f.sha256);
+  }
+  input.datasets["files"] = ResultValue::stringList(files);
+  input.datasets["sha256"] = ResultValue::stringList(digests);
+  input.datasets["joint_names"] = ResultValue::stringList(rec.joint_names);
+  input.datasets["flags"] = ResultValue::stringList(rec.flags);
+  if (rec.ball_mm) input.attributes["ball"] = ResultValue::vector3(*rec.ball_mm, "mm");
+  {
+    ResultGroup& t = input.groups["touches"];
+    const auto n = static_cast<Eigen::Index>(rec.touches.size());
+    const int dof = run.model.dof();
+    std::vector<std::string> ids, points;
+    Eigen::MatrixXd targets(n, 3), q(n, dof), spread = Eigen::MatrixXd::Constant(n, dof, kNaN);
+    Eigen::VectorXd time(n), sigma(n);
+    std::vector<long long> home;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const Touch& touch = rec.touches[static_cast<std::size_t>(i)];
+      ids.push_back(touch.id);
+      points.push_back(touch.point);
+      targets.row(i) = touch.target_mm.transpose();
+      if (touch.q.size() == dof) {
+        q.row(i) = touch.q.transpose();
+      } else {
+        q.row(i).setConstant(kNaN);
+      }
+      if (touch.q_spread.size() == dof) spread.row(i) = touch.q_spread.transpose();
+      time[i] = touch.t_s;
+      sigma[i] = touch.position_sigma_mm;
+      home.push_back(touch.wrist_at_home ? 1 : 0);
+    }
+    t.datasets["ids"] = ResultValue::stringList(ids);
+    t.datasets["points"] = ResultValue::stringList(points);
+    t.datasets["targets"] = ResultValue::matrix(targets, "mm");
+    t.datasets["q"] = ResultValue::matrix(q, "rad");
+    t.datasets["q_spread"] = ResultValue::matrix(spread, "rad");
+    t.datasets["t"] = ResultValue::vector(time, "s");
+    t.datasets["position_sigma"] = ResultValue::vector(sigma, "mm");
+    t.datasets["wrist_at_home"] = ResultValue::integers(home, "1");
+  }
+
+  ResultGroup& model = root.groups["model"];
+  model.attributes["name"] = ResultValue::text(run.model.name);
+  model.attributes["version"] = ResultValue::text(run.model_version);
+  {
+    // The DH table of the final model (calibrated lengths, offsets added to home).
+    const Estimate* last = run.calibrated ? &*run.calibrated : run.identified ? &*run.identified : nullptr;
+    Chain chain(run.model);
+    for (const auto& [name, value] : run.finalLengths()) {
+      if (run.model.parameterIndex(name) >= 0) chain.setParameter(name, value);
+    }
+    if (last && last->joint_offsets_rad.size() == run.model.dof()) chain.setJointOffsets(last->joint_offsets_rad);
+    Eigen::MatrixXd dh(run.model.dof(), 5);
+    std::vector<std::string> joints;
+    for (int k = 0; k < run.model.dof(); ++k) {
+      const DhJoint& j = run.model.joints[static_cast<std::size_t>(k)];
+      dh.row(k) << chain.d(k), chain.a(k), j.alpha, j.home + chain.jointOffsets()[k], k + 1;
+      joints.push_back(j.name);
+    }
+    model.datasets["dh"] = ResultValue::matrix(dh, "mm, mm, rad, rad, 1 (d, a, alpha, home, joint)");
+    model.datasets["joint_names"] = ResultValue::stringList(joints);
+    std::vector<std::string> names;
+    Eigen::VectorXd values(static_cast<Eigen::Index>(run.model.parameters.size()));
+    for (std::size_t i = 0; i < run.model.parameters.size(); ++i) {
+      names.push_back(run.model.parameters[i].name);
+      values[static_cast<Eigen::Index>(i)] = chain.parameters()[static_cast<Eigen::Index>(i)];
+    }
+    model.datasets["parameter_names"] = ResultValue::stringList(names);
+    model.datasets["parameters"] = ResultValue::vector(values, "mm");
+  }
+  if (run.identified) root.groups["identify"] = estimateTree(*run.identified, rec.truth, run.model, run.solver_version);
+  if (run.calibrated) root.groups["calibrate"] = estimateTree(*run.calibrated, rec.truth, run.model, run.solver_version);
+  if (run.trajectory) {
+    const Trajectory& tr = *run.trajectory;
+    ResultGroup& g = root.groups["trajectory"];
+    g.attributes["swing"] = ResultValue::text(tr.swing);
+    g.datasets["t"] = ResultValue::vector(tr.t_s, "s");
+    g.datasets["q"] = ResultValue::matrix(tr.q, "rad");
+    g.datasets["club_head"] = ResultValue::matrix(tr.club_head_mm, "mm");
+    g.datasets["speed"] = ResultValue::vector(tr.speed_mps, "m/s");
+    g.attributes["ball"] = ResultValue::vector3(tr.ball_mm ? *tr.ball_mm : Eigen::Vector3d::Constant(kNaN), "mm");
+    g.attributes["impact_rule"] = ResultValue::text(toString(run.config.trajectory->impact));
+    figuresAttributes(tr.figures, "", g);
+    if (tr.truth_known) {
+      g.datasets["truth_club_head"] = ResultValue::matrix(tr.truth_club_head_mm, "mm");
+      g.datasets["truth_speed"] = ResultValue::vector(tr.truth_speed_mps, "m/s");
+      g.datasets["errors"] = ResultValue::vector(tr.errors_mm, "mm");
+      figuresAttributes(tr.truth_figures, "truth_", g);
+      g.attributes["rms_error_mm"] = ResultValue::number(tr.rms_error_mm);
+      g.attributes["max_error_mm"] = ResultValue::number(tr.max_error_mm);
+      g.attributes["impact_speed_error_mps"] =
+          ResultValue::number(tr.figures.impact_speed_mps - tr.truth_figures.impact_speed_mps);
+      g.attributes["miss_error_mm"] = ResultValue::number(tr.figures.miss_mm - tr.truth_figures.miss_mm);
+      g.attributes["swing_plane_error_deg"] =
+          ResultValue::number(tr.figures.swing_plane_deg - tr.truth_figures.swing_plane_deg);
+    }
+  }
+  return root;
+}
+
+namespace {
+
+void estimateSummary(const Estimate& e, const std::optional<Truth>& truth, const ModelDescription& model,
+                     std::string& out) {
+  const Eigen::VectorXd t = estimateTruth(e, truth, model);
+  out += format("%s (%s, %s): %s\n", e.stage.c_str(), e.report.solver.c_str(),
+                e.report.converged ? "converged" : "NOT converged", e.report.termination.c_str());
+  for (std::size_t i = 0; i < e.names.size(); ++i) {
+    const auto k = static_cast<Eigen::Index>(i);
+    const bool length = model.parameterIndex(e.names[i]) >= 0;
+    const char* unit = length ? "mm" : (e.names[i].rfind("scale_", 0) == 0 ? "" : "rad");
+    std::string line = format("  %-24s %12.4f ± %-9.4f %s", e.names[i].c_str(), e.values[k], e.sigma[k], unit);
+    if (t.size() > 0 && std::isfinite(t[k])) {
+      line += format("   truth %12.4f   error %+.4f", t[k], e.values[k] - t[k]);
+    }
+    out += line + "\n";
+  }
+  out += format("  residual RMS %.4f mm over %zu touches; %d iterations, %.4f s\n",
+                e.residuals_mm.size() > 0 ? std::sqrt(e.residuals_mm.squaredNorm() / static_cast<double>(e.residuals_mm.rows()))
+                                          : 0.0,
+                e.touch_ids.size(), e.report.iterations, e.report.seconds);
+}
+
+}  // namespace
+
+std::string runSummary(const RunResult& run) {
+  std::string out;
+  out += format("session %s (subject %s), model %s, sensor %s, solver %s\n", run.recording.session.c_str(),
+                run.recording.subject.c_str(), run.model.name.c_str(), run.config.sensor.plugin.c_str(),
+                run.config.solver.plugin.empty() ? "-" : run.config.solver.plugin.c_str());
+  if (run.identified) estimateSummary(*run.identified, run.recording.truth, run.model, out);
+  if (run.calibrated) estimateSummary(*run.calibrated, run.recording.truth, run.model, out);
+  if (run.trajectory) {
+    const Trajectory& t = *run.trajectory;
+    const PathFigures& f = t.figures;
+    out += format("trajectory (%s, %ld samples): impact at sample %d (t = %.3f s)\n", t.swing.c_str(),
+                  static_cast<long>(t.t_s.size()), f.impact_index, t.t_s[f.impact_index]);
+    std::string miss = format("  miss at the ball   %9.2f mm", f.miss_mm);
+    std::string speed = format("  impact speed       %9.2f m/s (%.1f mph)", f.impact_speed_mps, f.impact_speed_mph);
+    std::string plane = format("  swing plane        %9.2f deg to the ground", f.swing_plane_deg);
+    if (t.truth_known) {
+      const PathFigures& g = t.truth_figures;
+      miss += format("   truth %8.2f mm", g.miss_mm);
+      speed += format("   truth %6.2f m/s, error %+.3f m/s", g.impact_speed_mps, f.impact_speed_mps - g.impact_speed_mps);
+      plane += format("   truth %6.2f deg", g.swing_plane_deg);
+    }
+    out += miss + "\n" + speed + "\n" + plane + "\n";
+    if (t.truth_known) {
+      out += format("  path error         %9.2f mm RMS, %.2f mm max\n", t.rms_error_mm, t.max_error_mm);
+    }
+  }
+  out += format("total %.3f s\n", run.seconds);
+  return out;
+}
+
+}  // namespace kincal

@@ -1,0 +1,562 @@
+// The HDF5 writer and reader of result files (C API, linked into the core alone).
+#include "kincal/results.hpp"
+
+#include <hdf5.h>
+
+#include <cmath>
+#include <filesystem>
+#include <system_error>
+
+#include "kincal/error.hpp"
+#include "kincal/format.hpp"
+
+namespace fs = std::filesystem;
+
+namespace kincal {
+
+// ---------------------------------------------------------------------------------------------
+// ResultValue / ResultGroup
+// ---------------------------------------------------------------------------------------------
+
+std::size_t ResultValue::size() const {
+  std::size_t n = 1;
+  for (const std::size_t d : dims) n *= d;
+  return n;
+}
+
+ResultValue ResultValue::number(double v) {
+  ResultValue r;
+  r.numbers = {v};
+  return r;
+}
+
+ResultValue ResultValue::integer(long long v) {
+  ResultValue r;
+  r.kind = Kind::kInteger;
+  r.numbers = {static_cast<double>(v)};
+  return r;
+}
+
+ResultValue ResultValue::text(const std::string& s) {
+  ResultValue r;
+  r.kind = Kind::kString;
+  r.strings = {s};
+  return r;
+}
+
+ResultValue ResultValue::vector(const Eigen::VectorXd& v, const std::string& units) {
+  ResultValue r;
+  r.dims = {static_cast<std::size_t>(v.size())};
+  r.numbers.assign(v.data(), v.data() + v.size());
+  r.units = units;
+  return r;
+}
+
+ResultValue ResultValue::vector3(const Eigen::Vector3d& v, const std::string& units) {
+  return vector(Eigen::VectorXd(v), units);
+}
+
+ResultValue ResultValue::matrix(const Eigen::MatrixXd& m, const std::string& units) {
+  ResultValue r;
+  r.dims = {static_cast<std::size_t>(m.rows()), static_cast<std::size_t>(m.cols())};
+  r.numbers.reserve(static_cast<std::size_t>(m.size()));
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    for (Eigen::Index j = 0; j < m.cols(); ++j) r.numbers.push_back(m(i, j));
+  }
+  r.units = units;
+  return r;
+}
+
+ResultValue ResultValue::stringList(const std::vector<std::string>& s) {
+  ResultValue r;
+  r.kind = Kind::kString;
+  r.dims = {s.size()};
+  r.strings = s;
+  r.units = "1";
+  return r;
+}
+
+ResultValue ResultValue::integers(const std::vector<long long>& v, const std::string& units) {
+  ResultValue r;
+  r.kind = Kind::kInteger;
+  r.dims = {v.size()};
+  for (const long long x : v) r.numbers.push_back(static_cast<double>(x));
+  r.units = units;
+  return r;
+}
+
+Eigen::MatrixXd ResultValue::asMatrix() const {
+  if (kind == Kind::kString) throw InputError("result value: expected numbers, got strings");
+  const Eigen::Index rows = dims.empty() ? 1 : static_cast<Eigen::Index>(dims[0]);
+  const Eigen::Index cols = dims.size() < 2 ? 1 : static_cast<Eigen::Index>(size() / std::max<std::size_t>(dims[0], 1));
+  Eigen::MatrixXd m(rows, cols);
+  for (Eigen::Index i = 0; i < rows; ++i) {
+    for (Eigen::Index j = 0; j < cols; ++j) m(i, j) = numbers[static_cast<std::size_t>(i * cols + j)];
+  }
+  return m;
+}
+
+std::string ResultValue::brief() const {
+  if (dims.empty()) {
+    if (kind == Kind::kString) return strings.empty() ? "" : strings.front();
+    if (kind == Kind::kInteger) return format("%lld", static_cast<long long>(numbers.front()));
+    return format("%.10g", numbers.front());
+  }
+  std::string shape;
+  for (const std::size_t d : dims) shape += (shape.empty() ? "" : " x ") + std::to_string(d);
+  return "[" + shape + "]";
+}
+
+namespace {
+
+std::vector<std::string> splitPath(const std::string& path) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (start < path.size()) {
+    const std::size_t slash = path.find('/', start);
+    const std::string part = path.substr(start, slash == std::string::npos ? std::string::npos : slash - start);
+    if (!part.empty()) out.push_back(part);
+    if (slash == std::string::npos) break;
+    start = slash + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+const ResultGroup* ResultGroup::group(const std::string& path) const {
+  const ResultGroup* g = this;
+  for (const auto& part : splitPath(path)) {
+    const auto it = g->groups.find(part);
+    if (it == g->groups.end()) return nullptr;
+    g = &it->second;
+  }
+  return g;
+}
+
+const ResultValue* ResultGroup::dataset(const std::string& path) const {
+  const std::size_t slash = path.rfind('/');
+  const ResultGroup* g = slash == std::string::npos ? this : group(path.substr(0, slash));
+  if (!g) return nullptr;
+  const auto it = g->datasets.find(slash == std::string::npos ? path : path.substr(slash + 1));
+  return it == g->datasets.end() ? nullptr : &it->second;
+}
+
+const ResultValue* ResultGroup::attribute(const std::string& path, const std::string& name) const {
+  const ResultGroup* g = group(path);
+  if (!g) return nullptr;
+  const auto it = g->attributes.find(name);
+  return it == g->attributes.end() ? nullptr : &it->second;
+}
+
+// ---------------------------------------------------------------------------------------------
+// HDF5: move-only handles, every call checked
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+herr_t collectError(unsigned n, const H5E_error2_t* e, void* data) {
+  auto* out = static_cast<std::string*>(data);
+  *out += format("%s#%u %s(): %s", out->empty() ? "" : "; ", n, e->func_name ? e->func_name : "?",
+                 e->desc ? e->desc : "?");
+  return 0;
+}
+
+std::string errorStack() {
+  std::string out;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_DOWNWARD, collectError, &out);
+  H5Eclear2(H5E_DEFAULT);
+  return out.empty() ? "no HDF5 error stack" : out;
+}
+
+class Handle {
+ public:
+  using Closer = herr_t (*)(hid_t);
+  Handle() = default;
+  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
+  Handle(Handle&& o) noexcept : id_(o.id_), closer_(o.closer_) { o.id_ = -1; }
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) {
+      reset();
+      id_ = o.id_;
+      closer_ = o.closer_;
+      o.id_ = -1;
+    }
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  ~Handle() { reset(); }
+  hid_t get() const { return id_; }
+  /// Closes now, reporting failure (destructors never throw).
+  herr_t close() {
+    herr_t status = 0;
+    if (id_ >= 0 && closer_) status = closer_(id_);
+    id_ = -1;
+    return status;
+  }
+
+ private:
+  void reset() {
+    if (id_ >= 0 && closer_) closer_(id_);
+    id_ = -1;
+  }
+  hid_t id_ = -1;
+  Closer closer_ = nullptr;
+};
+
+/// Errors name the file and the object.
+struct Context {
+  std::string file;
+  [[noreturn]] void fail(const std::string& object, const std::string& what) const {
+    throw IoError(format("%s: %s: %s (HDF5: %s)", file.c_str(), object.c_str(), what.c_str(),
+                         errorStack().c_str()));
+  }
+  hid_t check(hid_t id, const std::string& object, const char* what) const {
+    if (id < 0) fail(object, what);
+    return id;
+  }
+  void check(herr_t status, const std::string& object, const char* what, int) const {
+    if (status < 0) fail(object, what);
+  }
+};
+
+Handle stringType(const Context& c, const std::string& object) {
+  Handle t(c.check(H5Tcopy(H5T_C_S1), object, "cannot create a string type"), H5Tclose);
+  c.check(H5Tset_size(t.get(), H5T_VARIABLE), object, "cannot make the string type variable", 0);
+  c.check(H5Tset_cset(t.get(), H5T_CSET_UTF8), object, "cannot set UTF-8", 0);
+  return t;
+}
+
+Handle dataspace(const Context& c, const ResultValue& v, const std::string& object) {
+  if (v.dims.empty()) return Handle(c.check(H5Screate(H5S_SCALAR), object, "cannot create a dataspace"), H5Sclose);
+  std::vector<hsize_t> dims(v.dims.begin(), v.dims.end());
+  return Handle(c.check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), object,
+                        "cannot create a dataspace"),
+                H5Sclose);
+}
+
+/// Writes the value through `write(memtype, buffer)` after creating the object with `create(type,
+/// space)`.
+template <class Create, class Write>
+void writeValue(const Context& c, const ResultValue& v, const std::string& object, Create create,
+                Write write) {
+  if (v.size() != (v.kind == ResultValue::Kind::kString ? v.strings.size() : v.numbers.size())) {
+    throw IoError(c.file + ": " + object + ": internal error: shape and values disagree");
+  }
+  const Handle space = dataspace(c, v, object);
+  if (v.kind == ResultValue::Kind::kString) {
+    const Handle type = stringType(c, object);
+    Handle obj = create(type.get(), space.get());
+    std::vector<const char*> pointers;
+    for (const auto& s : v.strings) pointers.push_back(s.c_str());
+    if (!pointers.empty()) c.check(write(obj.get(), type.get(), pointers.data()), object, "cannot write", 0);
+    c.check(obj.close(), object, "cannot close", 0);
+  } else if (v.kind == ResultValue::Kind::kInteger) {
+    Handle obj = create(H5T_STD_I64LE, space.get());
+    std::vector<long long> values;
+    for (const double x : v.numbers) values.push_back(static_cast<long long>(x));
+    if (!values.empty()) c.check(write(obj.get(), H5T_NATIVE_LLONG, values.data()), object, "cannot write", 0);
+    c.check(obj.close(), object, "cannot close", 0);
+  } else {
+    Handle obj = create(H5T_IEEE_F64LE, space.get());
+    if (!v.numbers.empty()) c.check(write(obj.get(), H5T_NATIVE_DOUBLE, v.numbers.data()), object, "cannot write", 0);
+    c.check(obj.close(), object, "cannot close", 0);
+  }
+}
+
+void writeAttribute(const Context& c, hid_t owner, const std::string& owner_path, const std::string& name,
+                    const ResultValue& v) {
+  const std::string object = owner_path + " @" + name;
+  writeValue(
+      c, v, object,
+      [&](hid_t type, hid_t space) {
+        return Handle(c.check(H5Acreate2(owner, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), object,
+                              "cannot create the attribute"),
+                      H5Aclose);
+      },
+      [](hid_t attr, hid_t mem, const void* buffer) { return H5Awrite(attr, mem, buffer); });
+}
+
+void writeGroup(const Context& c, hid_t g, const std::string& path, const ResultGroup& group) {
+  for (const auto& [name, value] : group.attributes) writeAttribute(c, g, path.empty() ? "/" : path, name, value);
+  for (const auto& [name, value] : group.datasets) {
+    const std::string object = path + "/" + name;
+    Handle ds;
+    writeValue(
+        c, value, object,
+        [&](hid_t type, hid_t space) {
+          Handle d(c.check(H5Dcreate2(g, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), object,
+                           "cannot create the dataset"),
+                   H5Dclose);
+          writeAttribute(c, d.get(), object, "units", ResultValue::text(value.units.empty() ? "1" : value.units));
+          return d;
+        },
+        [](hid_t d, hid_t mem, const void* buffer) { return H5Dwrite(d, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer); });
+  }
+  for (const auto& [name, sub] : group.groups) {
+    const std::string object = path + "/" + name;
+    Handle h(c.check(H5Gcreate2(g, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), object,
+                     "cannot create the group"),
+             H5Gclose);
+    writeGroup(c, h.get(), object, sub);
+    c.check(h.close(), object, "cannot close the group", 0);
+  }
+}
+
+// --- reading
+
+ResultValue readValue(const Context& c, hid_t obj, bool is_attribute, const std::string& object) {
+  ResultValue v;
+  Handle type(c.check(is_attribute ? H5Aget_type(obj) : H5Dget_type(obj), object, "cannot get the type"), H5Tclose);
+  Handle space(c.check(is_attribute ? H5Aget_space(obj) : H5Dget_space(obj), object, "cannot get the dataspace"),
+               H5Sclose);
+  const int rank = H5Sget_simple_extent_ndims(space.get());
+  if (rank < 0) c.fail(object, "cannot get the rank");
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
+  if (rank > 0) c.check(H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr), object, "cannot get the shape", 0);
+  v.dims.assign(dims.begin(), dims.end());
+  const std::size_t n = v.size();
+  auto read = [&](hid_t mem, void* buffer) {
+    if (n == 0) return;
+    const herr_t status = is_attribute ? H5Aread(obj, mem, buffer) : H5Dread(obj, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer);
+    c.check(status, object, "cannot read", 0);
+  };
+  const H5T_class_t cls = H5Tget_class(type.get());
+  if (cls == H5T_STRING) {
+    v.kind = ResultValue::Kind::kString;
+    const htri_t variable = H5Tis_variable_str(type.get());
+    if (variable < 0) c.fail(object, "cannot inspect the string type");
+    if (variable > 0) {
+      Handle mem(c.check(H5Tcopy(H5T_C_S1), object, "cannot copy a type"), H5Tclose);
+      c.check(H5Tset_size(mem.get(), H5T_VARIABLE), object, "cannot set the size", 0);
+      c.check(H5Tset_cset(mem.get(), H5Tget_cset(type.get())), object, "cannot set the cset", 0);
+      std::vector<char*> raw(n, nullptr);
+      read(mem.get(), raw.data());
+      for (char* s : raw) v.strings.emplace_back(s ? s : "");
+      if (n > 0) H5Dvlen_reclaim(mem.get(), space.get(), H5P_DEFAULT, raw.data());
+    } else {
+      const std::size_t size = H5Tget_size(type.get());
+      std::vector<char> raw(n * size);
+      read(type.get(), raw.data());
+      for (std::size_t i = 0; i < n; ++i) {
+        std::string s(raw.data() + i * size, size);
+        const std::size_t end = s.find('\0');
+        v.strings.push_back(end == std::string::npos ? s : s.substr(0, end));
+      }
+    }
+  } else if (cls == H5T_INTEGER || cls == H5T_FLOAT) {
+    v.kind = cls == H5T_INTEGER ? ResultValue::Kind::kInteger : ResultValue::Kind::kNumber;
+    v.numbers.resize(n);
+    read(H5T_NATIVE_DOUBLE, v.numbers.data());
+  } else {
+    c.fail(object, "unsupported type class (expected numbers or strings)");
+  }
+  return v;
+}
+
+struct IterData {
+  const Context* c;
+  std::string path;
+  ResultGroup* group;
+  std::string error;
+};
+
+herr_t readAttributeCb(hid_t owner, const char* name, const H5A_info_t*, void* data) {
+  auto* d = static_cast<IterData*>(data);
+  try {
+    const std::string object = (d->path.empty() ? "/" : d->path) + " @" + name;
+    Handle a(d->c->check(H5Aopen(owner, name, H5P_DEFAULT), object, "cannot open the attribute"), H5Aclose);
+    d->group->attributes[name] = readValue(*d->c, a.get(), true, object);
+  } catch (const IoError& e) {
+    d->error = e.what();
+    return -1;
+  }
+  return 0;
+}
+
+void readGroup(const Context& c, hid_t g, const std::string& path, ResultGroup& group);
+
+herr_t readLinkCb(hid_t g, const char* name, const H5L_info_t*, void* data) {
+  auto* d = static_cast<IterData*>(data);
+  try {
+    const std::string object = d->path + "/" + name;
+    Handle o(d->c->check(H5Oopen(g, name, H5P_DEFAULT), object, "cannot open the object"), H5Oclose);
+    const H5I_type_t type = H5Iget_type(o.get());
+    if (type == H5I_GROUP) {
+      readGroup(*d->c, o.get(), object, d->group->groups[name]);
+    } else if (type == H5I_DATASET) {
+      ResultValue v = readValue(*d->c, o.get(), false, object);
+      if (H5Aexists(o.get(), "units") > 0) {
+        Handle a(d->c->check(H5Aopen(o.get(), "units", H5P_DEFAULT), object, "cannot open the units"), H5Aclose);
+        const ResultValue units = readValue(*d->c, a.get(), true, object + " @units");
+        if (!units.strings.empty()) v.units = units.strings.front();
+      }
+      d->group->datasets[name] = std::move(v);
+    }
+  } catch (const IoError& e) {
+    d->error = e.what();
+    return -1;
+  }
+  return 0;
+}
+
+void readGroup(const Context& c, hid_t g, const std::string& path, ResultGroup& group) {
+  IterData d{&c, path, &group, {}};
+  hsize_t index = 0;
+  if (H5Aiterate2(g, H5_INDEX_NAME, H5_ITER_INC, &index, readAttributeCb, &d) < 0) {
+    if (!d.error.empty()) throw IoError(d.error);
+    c.fail(path.empty() ? "/" : path, "cannot list the attributes");
+  }
+  index = 0;
+  if (H5Literate(g, H5_INDEX_NAME, H5_ITER_INC, &index, readLinkCb, &d) < 0) {
+    if (!d.error.empty()) throw IoError(d.error);
+    c.fail(path.empty() ? "/" : path, "cannot list the group");
+  }
+}
+
+}  // namespace
+
+void writeResultFile(const std::string& path, const ResultGroup& root, bool force) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  std::error_code ec;
+  if (fs::exists(path, ec) && !force) {
+    throw IoError(path + ": exists already; expected a new file (hint: --force to overwrite)");
+  }
+  const std::string tmp = path + ".tmp";
+  const Context c{path};
+  try {
+    Handle file(c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), "/",
+                        "cannot create the file"),
+                H5Fclose);
+    writeGroup(c, file.get(), "", root);
+    c.check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "/", "cannot flush", 0);
+    c.check(file.close(), "/", "cannot close the file", 0);
+    fs::rename(tmp, path, ec);
+    if (ec) throw IoError(path + ": cannot rename from " + tmp + ": " + ec.message());
+  } catch (...) {
+    fs::remove(tmp, ec);
+    throw;
+  }
+}
+
+ResultGroup readResultFile(const std::string& path) {
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  const Context c{path};
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw IoError(path + ": no such file");
+  if (H5Fis_hdf5(path.c_str()) <= 0) {
+    H5Eclear2(H5E_DEFAULT);
+    throw IoError(path + ": not an HDF5 file");
+  }
+  Handle file(c.check(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "/", "cannot open the file"), H5Fclose);
+  ResultGroup root;
+  readGroup(c, file.get(), "", root);
+  return root;
+}
+
+// ---------------------------------------------------------------------------------------------
+// comparison
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+bool ignored(const CompareOptions& o, const std::string& name) {
+  for (const auto& i : o.ignore) {
+    if (i == name) return true;
+  }
+  return false;
+}
+
+void compareValue(const std::string& object, const ResultValue& a, const ResultValue& b, const CompareOptions& o,
+                  std::vector<std::string>& out, bool dataset) {
+  const bool a_text = a.kind == ResultValue::Kind::kString;
+  const bool b_text = b.kind == ResultValue::Kind::kString;
+  if (a_text != b_text) {
+    out.push_back(object + ": " + (a_text ? "strings" : "numbers") + " vs " + (b_text ? "strings" : "numbers"));
+    return;
+  }
+  if (a.dims != b.dims) {
+    out.push_back(object + ": shape " + a.brief() + " vs " + b.brief());
+    return;
+  }
+  if (dataset && a.units != b.units) out.push_back(object + ": units \"" + a.units + "\" vs \"" + b.units + "\"");
+  const std::size_t n = a.size();
+  int shown = 0, differing = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::string line;
+    if (a_text) {
+      if (a.strings[i] != b.strings[i]) {
+        std::string sa = a.strings[i], sb = b.strings[i];
+        if (sa.size() > 80) sa = sa.substr(0, 77) + "...";
+        if (sb.size() > 80) sb = sb.substr(0, 77) + "...";
+        line = "\"" + sa + "\" vs \"" + sb + "\"";
+      }
+    } else {
+      const double x = a.numbers[i], y = b.numbers[i];
+      const bool same = (std::isnan(x) && std::isnan(y)) || x == y ||
+                        (std::isfinite(x) && std::isfinite(y) && std::abs(x - y) <= o.atol + o.rtol * std::abs(y));
+      if (!same) {
+        line = format("%.12g vs %.12g (|diff| %.3g > tol %.3g)", x, y, std::abs(x - y), o.atol + o.rtol * std::abs(y));
+      }
+    }
+    if (line.empty()) continue;
+    ++differing;
+    if (shown < 5) {
+      out.push_back(a.dims.empty() ? object + ": " + line : format("%s[%zu]: %s", object.c_str(), i, line.c_str()));
+      ++shown;
+    }
+  }
+  if (differing > shown) out.push_back(format("%s: ... %d more differing values", object.c_str(), differing - shown));
+}
+
+void compareGroup(const std::string& path, const ResultGroup& a, const ResultGroup& b, const CompareOptions& o,
+                  std::vector<std::string>& out) {
+  const std::string shown_path = path.empty() ? "/" : path;
+  for (const auto& [name, value] : b.attributes) {
+    if (ignored(o, name)) continue;
+    const auto it = a.attributes.find(name);
+    if (it == a.attributes.end()) {
+      out.push_back(shown_path + " @" + name + ": missing (the golden has it)");
+    } else {
+      compareValue(shown_path + " @" + name, it->second, value, o, out, false);
+    }
+  }
+  for (const auto& [name, value] : a.attributes) {
+    if (!ignored(o, name) && !b.attributes.count(name)) out.push_back(shown_path + " @" + name + ": not in the golden");
+  }
+  for (const auto& [name, value] : b.datasets) {
+    if (ignored(o, name)) continue;
+    const auto it = a.datasets.find(name);
+    if (it == a.datasets.end()) {
+      out.push_back(path + "/" + name + ": missing (the golden has it)");
+    } else {
+      compareValue(path + "/" + name, it->second, value, o, out, true);
+    }
+  }
+  for (const auto& [name, value] : a.datasets) {
+    if (!ignored(o, name) && !b.datasets.count(name)) out.push_back(path + "/" + name + ": not in the golden");
+  }
+  for (const auto& [name, sub] : b.groups) {
+    const auto it = a.groups.find(name);
+    if (it == a.groups.end()) {
+      out.push_back(path + "/" + name + "/: group missing (the golden has it)");
+    } else {
+      compareGroup(path + "/" + name, it->second, sub, o, out);
+    }
+  }
+  for (const auto& [name, sub] : a.groups) {
+    if (!b.groups.count(name)) out.push_back(path + "/" + name + "/: group not in the golden");
+  }
+}
+
+}  // namespace
+
+std::vector<std::string> compareResults(const ResultGroup& result, const ResultGroup& golden,
+                                        const CompareOptions& options) {
+  std::vector<std::string> out;
+  compareGroup("", result, golden, options, out);
+  return out;
+}
+
+}  // namespace kincal

@@ -1,0 +1,53 @@
+// The HDF5 writer and reader: a round trip, units, strings, --force, no file after a failure.
+#include <doctest/doctest.h>
+
+#include <filesystem>
+
+#include "kincal/error.hpp"
+#include "kincal/results.hpp"
+
+using namespace kincal;
+namespace fs = std::filesystem;
+
+TEST_CASE("write and read back a result tree") {
+  const fs::path dir = fs::temp_directory_path() / "kincal_test_results";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string path = (dir / "r.h5").string();
+  ResultGroup root;
+  root.attributes["config"] = ResultValue::text("{\"ünïcode\": 1}");
+  root.attributes["n"] = ResultValue::integer(42);
+  Eigen::MatrixXd m(2, 3);
+  m << 1, 2, 3, 4, 5, 6;
+  root.groups["g"].datasets["m"] = ResultValue::matrix(m, "mm");
+  root.groups["g"].datasets["names"] = ResultValue::stringList({"a", "bé"});
+  root.groups["g"].attributes["v"] = ResultValue::vector3(Eigen::Vector3d(1, 2, 3), "mm");
+  writeResultFile(path, root, false);
+  CHECK(!fs::exists(path + ".tmp"));
+  const ResultGroup back = readResultFile(path);
+  REQUIRE(back.dataset("/g/m") != nullptr);
+  CHECK(back.dataset("/g/m")->asMatrix() == m);
+  CHECK(back.dataset("/g/m")->units == "mm");
+  CHECK(back.dataset("/g/names")->strings == std::vector<std::string>{"a", "bé"});
+  CHECK(back.attribute("/", "config")->strings.front() == "{\"ünïcode\": 1}");
+  CHECK(back.attribute("/", "n")->kind == ResultValue::Kind::kInteger);
+  CHECK(compareResults(back, root, {}).empty());
+
+  ResultGroup changed = root;
+  changed.groups["g"].datasets["m"].numbers[4] = 5.5;
+  const auto diffs = compareResults(changed, root, {});
+  REQUIRE(diffs.size() == 1);
+  CHECK(diffs[0] == "/g/m[4]: 5.5 vs 5 (|diff| 0.5 > tol 6e-09)");
+
+  CHECK_THROWS_WITH_AS(writeResultFile(path, root, false),
+                       (path + ": exists already; expected a new file (hint: --force to overwrite)").c_str(), IoError);
+  writeResultFile(path, changed, true);
+  CHECK(readResultFile(path).dataset("/g/m")->numbers[4] == 5.5);
+
+  // A failing write (a folder that does not exist) leaves nothing behind.
+  const std::string bad = (dir / "missing" / "r.h5").string();
+  CHECK_THROWS_AS(writeResultFile(bad, root, false), IoError);
+  CHECK(!fs::exists(bad));
+  CHECK(!fs::exists(bad + ".tmp"));
+  fs::remove_all(dir);
+}
