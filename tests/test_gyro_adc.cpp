@@ -467,8 +467,8 @@ TEST_CASE("the shipped sample dataset reads back with gyro_adc and file_replay")
     profiles.insert(session.profile);
     const Recording gyro = test::readGyro(model, path);
     const Recording replay = test::sensor("file_replay")->read(model, {{"session", path}}, "/sensor");
-    REQUIRE(gyro.touches.size() == 6);
-    REQUIRE(replay.touches.size() == 6);
+    REQUIRE(gyro.touches.size() == 14);
+    REQUIRE(replay.touches.size() == 14);
     const Errors e = compare(gyro, gyro.truth->joint_offsets_rad);
     MESSAGE(session.subject << " (" << session.profile << "): gyro_adc touch max error " << e.touch_max << " rad (offsets added)");
     CHECK(e.touch_max < 0.15);

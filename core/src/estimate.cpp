@@ -45,6 +45,13 @@ int Estimate::indexOf(const std::string& name) const {
 
 Eigen::VectorXd Estimate::residualNorms() const { return residuals_mm.rowwise().norm(); }
 
+bool Estimate::anyAtBound() const {
+  for (int b : at_bound) {
+    if (b != 0) return true;
+  }
+  return false;
+}
+
 void checkIdentifiable(const TouchProblem& problem, const std::string& where) {
   const int m = problem.residualCount();
   const int n = problem.parameterCount();
@@ -227,6 +234,13 @@ void diagnose(const TouchProblem& problem, const Eigen::VectorXd& x, Estimate& e
   e.names.assign(problem.parameterNames().begin(), problem.parameterNames().begin() + ns);
   e.values = x.head(ns);
   e.initial = problem.initial().head(ns);
+  e.at_bound.assign(static_cast<std::size_t>(ns), 0);
+  for (int i = 0; i < ns; ++i) {
+    const double lo = problem.lower()[i], hi = problem.upper()[i];
+    if (std::isfinite(lo) && x[i] <= lo + Estimate::kBoundTolerance) e.at_bound[static_cast<std::size_t>(i)] = -1;
+    if (std::isfinite(hi) && x[i] >= hi - Estimate::kBoundTolerance) e.at_bound[static_cast<std::size_t>(i)] = 1;
+  }
+  e.chi2 = e.noise_model_known ? r.squaredNorm() : -1.0;
   e.residuals_mm = problem.touchErrors(x);
   e.touch_ids.clear();
   for (const auto& t : problem.touches()) e.touch_ids.push_back(t.id);

@@ -1,5 +1,6 @@
 #include "kincal/pipeline.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <ctime>
@@ -192,6 +193,11 @@ ResultGroup estimateTree(const Estimate& e, const std::optional<Truth>& truth, c
   g.datasets["singular_values"] = ResultValue::vector(e.singular_values, "1 (column-scaled Jacobian)");
   g.datasets["residuals"] = ResultValue::matrix(e.residuals_mm, "mm");
   g.datasets["touch_ids"] = ResultValue::stringList(e.touch_ids);
+  {
+    std::vector<long long> at_bound(e.names.size(), 0);
+    for (std::size_t i = 0; i < e.at_bound.size() && i < at_bound.size(); ++i) at_bound[i] = e.at_bound[i];
+    g.datasets["at_bound"] = ResultValue::integers(at_bound, "1 (-1 lower bound, +1 upper, 0 inside)");
+  }
   std::vector<std::string> length_names;
   Eigen::VectorXd lengths(static_cast<Eigen::Index>(model.parameters.size()));
   for (std::size_t i = 0; i < model.parameters.size(); ++i) {
@@ -219,6 +225,8 @@ ResultGroup estimateTree(const Estimate& e, const std::optional<Truth>& truth, c
   a["equations"] = ResultValue::integer(e.equations);
   a["unknowns"] = ResultValue::integer(e.unknowns);
   a["noise_model_known"] = ResultValue::integer(e.noise_model_known ? 1 : 0);
+  a["any_at_bound"] = ResultValue::integer(e.anyAtBound() ? 1 : 0);
+  a["chi2"] = ResultValue::number(e.chi2);
   if (e.passes >= 0) a["passes"] = ResultValue::integer(e.passes);
   return g;
 }
@@ -363,6 +371,8 @@ namespace {
 void estimateSummary(const Estimate& e, const std::optional<Truth>& truth, const ModelDescription& model,
                      std::string& out) {
   const Eigen::VectorXd t = estimateTruth(e, truth, model);
+  double worst_z = 0.0, worst_length_z = 0.0;
+  int compared = 0;
   out += format("%s (%s, %s): %s\n", e.stage.c_str(), e.report.solver.c_str(),
                 e.report.converged ? "converged" : "NOT converged", e.report.termination.c_str());
   for (std::size_t i = 0; i < e.names.size(); ++i) {
@@ -372,8 +382,34 @@ void estimateSummary(const Estimate& e, const std::optional<Truth>& truth, const
     std::string line = format("  %-24s %12.4f ± %-9.4f %s", e.names[i].c_str(), e.values[k], e.sigma[k], unit);
     if (t.size() > 0 && std::isfinite(t[k])) {
       line += format("   truth %12.4f   error %+.4f", t[k], e.values[k] - t[k]);
+      if (e.sigma[k] > 0 && std::isfinite(e.sigma[k])) {
+        const double z = std::abs(e.values[k] - t[k]) / e.sigma[k];
+        worst_z = std::max(worst_z, z);
+        if (length) worst_length_z = std::max(worst_length_z, z);
+        ++compared;
+      }
     }
+    const int bound = i < e.at_bound.size() ? e.at_bound[i] : 0;
+    if (bound != 0) line += bound < 0 ? "   AT BOUND (lower; σ not valid)" : "   AT BOUND (upper; σ not valid)";
     out += line + "\n";
+  }
+  if (e.anyAtBound()) {
+    out += "  AT BOUND: a value ended on its bound, so the solve is a constrained minimum and its σ and "
+           "covariance are not valid (hint: more or better-spread touches, or fix that parameter)\n";
+  }
+  if (e.noise_model_known && e.chi2 >= 0 && e.equations > e.unknowns) {
+    const int dof = e.equations - e.unknowns;
+    // χ² with dof degrees of freedom: mean dof, sd √(2 dof); beyond 3 sd the noise model understates
+    // the scatter and the σ are too small by about √(χ²/dof).
+    const double limit = dof + 3.0 * std::sqrt(2.0 * dof);
+    out += format("  chi2 %.2f for %d degrees of freedom: %s\n", e.chi2, dof,
+                  e.chi2 <= limit ? "the residuals agree with the noise model"
+                                  : format("the residuals are larger than the noise model says; σ understated by about %.1fx",
+                                           std::sqrt(e.chi2 / dof)).c_str());
+  }
+  if (compared > 0) {
+    out += format("  against the truth: largest error %.2f σ (lengths %.2f σ): %s\n", worst_z, worst_length_z,
+                  worst_z <= 3.0 ? "consistent (every error within 3 σ)" : "NOT consistent (an error beyond 3 σ)");
   }
   out += format("  residual RMS %.4f mm over %zu touches; %d iterations, %.4f s\n",
                 e.residuals_mm.size() > 0 ? std::sqrt(e.residuals_mm.squaredNorm() / static_cast<double>(e.residuals_mm.rows()))

@@ -472,6 +472,7 @@ Estimate identifyStaged(const ModelDescription& model, const std::vector<Touch>&
     const Eigen::Index first = at - k;
     out.values.segment(first, k) = e.values;
     out.sigma.segment(first, k) = e.sigma;
+    out.at_bound.insert(out.at_bound.end(), e.at_bound.begin(), e.at_bound.end());
     out.covariance.block(first, first, k, k) = e.covariance;
     out.correlation.block(first, first, k, k) = e.correlation;
     for (std::size_t t = 0; t < e.touch_ids.size(); ++t) {
@@ -497,6 +498,10 @@ Estimate identifyStaged(const ModelDescription& model, const std::vector<Touch>&
   out.unknowns = unknowns;
   out.sigma2 = last.back().sigma2;
   out.noise_model_known = last.back().noise_model_known;
+  if (out.noise_model_known) {
+    out.chi2 = 0.0;
+    for (const auto& e : last) out.chi2 += std::max(0.0, e.chi2);
+  }
   out.lengths_mm = state;
   out.joint_offsets_rad = Eigen::VectorXd::Zero(model.dof());
   out.joint_scales = Eigen::VectorXd::Ones(model.dof());

@@ -81,15 +81,17 @@ LAYOUT = {
 }
 LAYOUT["/calibrate"] = LAYOUT["/identify"]
 DATASETS = {
-    "/input/files": None, "/input/sha256": None, "/input/touches/ids": None, "/input/touches/targets": (6, 3),
-    "/input/touches/q": (6, 6), "/input/touches/q_spread": (6, 6), "/input/touches/t": (6,),
+    "/input/files": None, "/input/sha256": None, "/input/touches/ids": None, "/input/touches/targets": (14, 3),
+    "/input/touches/q": (14, 6), "/input/touches/q_spread": (14, 6), "/input/touches/t": (14,),
     "/model/dh": (6, 5), "/model/parameter_names": (5,),
     "/trajectory/t": None, "/trajectory/q": None, "/trajectory/club_head": None, "/trajectory/speed": None,
     "/trajectory/truth_club_head": None, "/trajectory/errors": None,
 }
-for stage in ["identify", "calibrate"]:
-    for d, shape in [("names", (5,)), ("values", (5,)), ("sigma", (5,)), ("initial", (5,)), ("truth", (5,)),
-                     ("covariance", (5, 5)), ("correlation", (5, 5)), ("singular_values", (5,)), ("residuals", None)]:
+# identify: the five lengths; calibrate: the five lengths and the zero offsets of joints 1-5
+for stage, n in [("identify", 5), ("calibrate", 10)]:
+    for d, shape in [("names", (n,)), ("values", (n,)), ("sigma", (n,)), ("initial", (n,)), ("truth", (n,)),
+                     ("covariance", (n, n)), ("correlation", (n, n)), ("singular_values", (n,)), ("residuals", None),
+                     ("at_bound", (n,))]:
         DATASETS[f"/{stage}/{d}"] = shape
 with h5py.File(demo, "r") as f:
     for group, attrs in LAYOUT.items():
@@ -111,7 +113,7 @@ with h5py.File(demo, "r") as f:
             check("units" in obj.attrs, f"/{name} has no units")
     f.visititems(visit)
     ids = f["/input/touches/ids"].asstr()[()].tolist()
-    check(ids == ["I1", "I2", "C1", "C2", "C3", "C4"], f"touch ids {ids}")
+    check(ids == ["I1", "I2"] + [f"C{k}" for k in range(1, 13)], f"touch ids {ids}")
     check(f["/model"].attrs["name"] == "dh6", "model name")
     check(json.loads(f.attrs["config"])["sensor"]["plugin"] == "gyro_adc", "config text")
     check(len(f["/input/sha256"].asstr()[0]) == 64, "sha256")
@@ -132,14 +134,58 @@ if shutil.which("h5dump"):
     p = subprocess.run(["h5dump", "-a", "/input/sensor_plugin", demo], capture_output=True, text=True)
     check(p.returncode == 0 and "gyro_adc" in p.stdout, f"h5dump: {p.stdout[-300:]} {p.stderr[-300:]}")
 
+# the demo's calibration (lengths + joint offsets 1-5 on C1..C12) is honest: every calibrated length
+# within 3 sigma of the truth, nothing on a bound, and the summary says so
+demo2 = os.path.join(TMP, "demo2.h5")
+rc, so, se = run("run", "configs/demo.json", "-o", demo2)
+check(rc == 0, f"demo2 rc {rc}: {se}")
+if rc == 0:
+    with h5py.File(demo2, "r") as f:
+        names = list(f["calibrate/names"].asstr()[()])
+        values, sigma = f["calibrate/values"][()], f["calibrate/sigma"][()]
+        check(names[5:] == [f"offset_{j}" for j in ["waist_rotation", "shoulder_abduction", "shoulder_flexion",
+                                                    "elbow_flexion", "wrist_hinge"]], f"demo offsets {names}")
+        t = truth("s02")
+        for n, v, sg in zip(names[:5], values[:5], sigma[:5]):
+            check(abs(v - t[n]) < 3 * sg and sg < 40, f"demo {n}: error {v - t[n]:.3f} mm, sigma {sg:.3f}")
+        check(list(f["calibrate/at_bound"][()]) == [0] * len(names) and f["calibrate"].attrs["any_at_bound"] == 0,
+              "demo at_bound")
+        check(f["identify/at_bound"].shape == (5,), "identify/at_bound")
+    check("consistent (every error within 3 σ)" in so.split("calibrate (")[1] and "AT BOUND" not in so,
+          f"demo consistency line:\n{so}")
+# lengths only on four touches (the old demo): forearm ends on its 180 mm lower bound; run and inspect say so
+atb = os.path.join(TMP, "at_bound.h5")
+rc, so, se = run("run", "configs/demo.json", "-o", atb, "--set", '/calibrate={"touches":["C1","C2","C3","C4"]}')
+check(rc == 0 and "AT BOUND (lower; σ not valid)" in so and "NOT consistent" in so, f"at bound run: {rc} {so} {se}")
+if rc == 0:
+    with h5py.File(atb, "r") as f:
+        names = list(f["calibrate/names"].asstr()[()])
+        ab = list(f["calibrate/at_bound"][()])
+        check(ab[names.index("forearm")] == -1 and sum(abs(x) for x in ab) == 1 and f["calibrate"].attrs["any_at_bound"] == 1,
+              f"at_bound {names} {ab}")
+    rc, so, se = run("inspect", atb)
+    check(rc == 0 and [l for l in so.splitlines() if "AT BOUND" in l and "forearm" in l], f"inspect at bound: {so}")
+
+# --- dh12 on a perfect recording (virtual_subject): identified lengths equal the truth
+dh12 = os.path.join(TMP, "dh12.h5")
+rc, so, se = run("run", "configs/dh12.json", "-o", dh12)
+check(rc == 0 and "identify (ceres_lm, converged)" in so and "calibrate (ceres_lm, converged)" in so, f"dh12: {rc} {so} {se}")
+if rc == 0:
+    with h5py.File(dh12, "r") as f:
+        check(f["model"].attrs["name"] == "dh12", "dh12 model")
+        names = list(f["identify/names"].asstr()[()])
+        check(len(names) == 5, f"dh12 names {names}")
+        for stage in ["identify", "calibrate"]:
+            err = np.abs(f[f"{stage}/values"][()] - f[f"{stage}/truth"][()])
+            check(np.all(err < 1e-3), f"dh12 {stage}: errors {err} mm")
+
 # --- kincal's own reader: inspect, check
 rc, so, se = run("inspect", demo)
 check(rc == 0 and "calibrate: solver ceres_lm" in so and "trajectory: swing swing1" in so, f"inspect: {rc} {so} {se}")
 rc, so, se = run("check", demo, "--against", demo)
 check(rc == 0 and "1 compared, 0 differ" in so, f"check self: {rc} {so}")
 other = os.path.join(TMP, "other.h5")
-run("run", "configs/demo.json", "-o", other, "--set", "/calibrate/touches=[\"C1\",\"C2\",\"C3\"]", "--set",
-    "/calibrate/min_touches=3")
+run("run", "configs/demo.json", "-o", other, "--set", "/calibrate/touches=" + json.dumps([f"C{k}" for k in range(1, 12)]))
 rc, so, se = run("check", other, "--against", demo)
 check(rc == 1 and "/calibrate/values[0]" in so and "1 differ" in so, f"check differs: {rc} {so[:2000]}")
 
@@ -168,11 +214,11 @@ expected = f"""kincal run: {bad}: 6 problems:
 """
 check(rc == 2 and se == expected, f"bad config: {rc}\n{se}")
 rc, so, se = run("run", "configs/demo.json", "-o", os.path.join(TMP, "names.h5"), "--set",
-                 '/calibrate/free=["forarm","club"]', "--set", '/calibrate/touches=["C1","C9"]', "--set",
+                 '/calibrate/free=["forarm","club"]', "--set", '/calibrate/touches=["C1","C19"]', "--set",
                  "/trajectory/swing=swing2")
 expected = """kincal run: configs/demo.json: 3 problems:
   /calibrate/free/0: unknown parameter "forarm"; known: shoulder_height (d1), shoulder_offset (a1), upper_arm (a3), forearm (a4), club (d6)
-  /calibrate/touches/1: unknown touch "C9"; known: I1, I2, C1, C2, C3, C4
+  /calibrate/touches/1: unknown touch "C19"; known: I1, I2, C1, C2, C3, C4, C5, C6, C7, C8, C9, C10, C11, C12
   /trajectory/swing: unknown swing "swing2"; known: swing1
 """
 check(rc == 2 and se == expected, f"names: {rc}\n{se}")

@@ -43,6 +43,18 @@ struct KINCAL_API Estimate {
   Eigen::VectorXd joint_scales;       ///< all joint scales after the solve (dof)
   SolveReport report;                 ///< what the solver said
   int passes = -1;                    ///< staged identification: passes made
+  /// Per value (n): -1 when it ended on (within kBoundTolerance of) its lower bound, +1 on its
+  /// upper bound, 0 inside. The covariance (and so `sigma`) assumes an interior minimum: for a
+  /// value on a bound it is not valid, and the value is where the bound stopped the solver.
+  std::vector<int> at_bound;
+  /// χ² = Σ of the squared whitened residuals at the solution when the noise model is known
+  /// (compare with `equations − unknowns`); -1 otherwise.
+  double chi2 = -1.0;
+
+  /// How close to a bound counts as on it (same units as the value).
+  static constexpr double kBoundTolerance = 1e-9;
+  /// True when some value ended on a bound (see `at_bound`).
+  bool anyAtBound() const;
 
   /// Index of a name in `names`, -1 when absent.
   int indexOf(const std::string& name) const;

@@ -134,11 +134,15 @@ int inspectCommand(const Args& args) {
     const ResultValue* values = root.dataset(g + "/values");
     const ResultValue* sigma = root.dataset(g + "/sigma");
     const ResultValue* truth = root.dataset(g + "/truth");
+    const ResultValue* at_bound = root.dataset(g + "/at_bound");
     if (!names || !values || !sigma) continue;
     for (std::size_t i = 0; i < names->strings.size(); ++i) {
       std::string line = format("  %-24s %12.4f ± %-9.4f", names->strings[i].c_str(), values->numbers[i], sigma->numbers[i]);
       if (truth && std::isfinite(truth->numbers[i])) {
         line += format("   truth %12.4f   error %+.4f", truth->numbers[i], values->numbers[i] - truth->numbers[i]);
+      }
+      if (at_bound && i < at_bound->numbers.size() && at_bound->numbers[i] != 0) {
+        line += at_bound->numbers[i] < 0 ? "   AT BOUND (lower; σ not valid)" : "   AT BOUND (upper; σ not valid)";
       }
       std::cout << line << "\n";
     }
