@@ -3,8 +3,26 @@
 # in the same run, and the ratio. Usage: scripts/bench.sh BUILD_DIR
 set -euo pipefail
 build=${1:-build-bench}
+here=$(cd "$(dirname "$0")" && pwd)
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
+export KINCAL_PLUGIN_PATH=  # only the build's own plugins
 "$build/bench/bench_kinematics" --benchmark_repetitions=5 --benchmark_report_aggregates_only=true \
   --benchmark_format=json --benchmark_out="$out/kinematics.json" --benchmark_out_format=json >/dev/null
-/usr/bin/python3 "$(dirname "$0")/bench_table.py" "$out"/*.json
+# The identification problems are written by bench_identify and solved again by scipy, in this run.
+KINCAL_BENCH_PROBLEMS="$out/problems.json" "$build/bench/bench_identify" --benchmark_repetitions=3 \
+  --benchmark_min_time=0.2 --benchmark_report_aggregates_only=true \
+  --benchmark_format=json --benchmark_out="$out/identify.json" --benchmark_out_format=json >/dev/null
+/usr/bin/python3 "$here/../bench/reference/identify_scipy.py" "$out/problems.json" "$out/scipy.json"
+# gyro_adc ingest: a 60 s, 6-channel, 1 kHz session simulated for this run.
+"$build/kincal" simulate "$here/../bench/ingest_simulate.json" -o "$out/ingest" >/dev/null
+KINCAL_BENCH_SESSION="$out/ingest/ingest60/session.json" "$build/bench/bench_ingest" --benchmark_repetitions=3 \
+  --benchmark_report_aggregates_only=true \
+  --benchmark_format=json --benchmark_out="$out/ingest.json" --benchmark_out_format=json >/dev/null
+# kincal batch end to end (200 generated sessions, -j 1 and -j 2), when the command exists.
+if "$build/kincal" batch --help >/dev/null 2>&1; then
+  mkdir -p "$out/batch"
+  "$here/../bench/bench_batch.sh" "$build" "$out/batch" "$out/batch.json" 2>/dev/null
+  rm -rf "$out/batch"
+fi
+/usr/bin/python3 "$here/bench_table.py" "$out"/*.json

@@ -1,16 +1,52 @@
 #!/usr/bin/python3
-"""Prints the benchmark table: each kincal figure beside its peer's (same run) and the ratio."""
+"""Prints the benchmark table: each kincal figure beside its peer's (same run) and the ratio.
+
+Inputs: Google Benchmark JSON files (medians of repetitions) and bench/reference/identify_scipy.py's
+output in the same shape. A target is a ratio (peer / kincal, "x") or an absolute bound ("<=").
+"""
 import json
 import platform
 import sys
 
-PAIRS = [  # (what, kincal benchmark, peer benchmark, peer name, target ratio)
-    ("forward kinematics dh6, one posture", "kincalFk/dh6", "kdlFk/dh6", "KDL", 3.0),
-    ("forward kinematics dh12, one posture", "kincalFk/dh12", "kdlFk/dh12", "KDL", 2.8),
-    ("FK + body-parameter Jacobian dh6", "kincalFkJacobian/dh6", None, None, None),
-    ("FK + body-parameter Jacobian dh12", "kincalFkJacobian/dh12", None, None, None),
-    ("swing 2000 samples dh6", "kincalSwing/dh6", "kdlSwing/dh6", "KDL", 5.0),
-    ("swing 2000 samples dh12", "kincalSwing/dh12", "kdlSwing/dh12", "KDL", 5.0),
+# (what, kincal benchmark, peer benchmark, peer name, target ratio, target time ns)
+PAIRS = [
+    ("FK dh6, one posture (full pose)", "kincalFk/dh6", "kdlFk/dh6", "KDL", 3.0, None),
+    ("FK dh12, one posture (full pose)", "kincalFk/dh12", "kdlFk/dh12", "KDL", 2.8, None),
+    ("FK + body-param. Jacobian dh6", "kincalFkJacobian/dh6", None, None, None, None),
+    ("FK + body-param. Jacobian dh12", "kincalFkJacobian/dh12", None, None, None, None),
+    ("FK + joint Jacobian dh6", "kincalFkJointJacobian/dh6", "kdlFkJointJacobian/dh6", "KDL 6xn", None, None),
+    ("FK + joint Jacobian dh12", "kincalFkJointJacobian/dh12", "kdlFkJointJacobian/dh12", "KDL 6xn", None, None),
+    ("swing 2000, FK per sample dh6", "kincalSwing/dh6", "kdlSwing/dh6", "KDL", None, None),
+    ("swing 2000, FK per sample dh12", "kincalSwing/dh12", "kdlSwing/dh12", "KDL", None, None),
+    ("swing 2000, batch positions dh6", "kincalSwingBatch/dh6", "kdlSwing/dh6", "KDL", 5.0, None),
+    ("swing 2000, batch positions dh12", "kincalSwingBatch/dh12", "kdlSwing/dh12", "KDL", 5.0, None),
+    ("swing 2000, batch pos+speed dh6", "kincalSwingSpeed/dh6", "kdlSwingSpeed/dh6", "KDL vel", 5.0, None),
+    ("swing 2000, batch pos+speed dh12", "kincalSwingSpeed/dh12", "kdlSwingSpeed/dh12", "KDL vel", 5.0, None),
+]
+for n in (2, 4, 8):
+    PAIRS += [
+        (f"identify 5 lengths, {n} touches, linear_qr", f"identifyBench/linear_qr_{n}",
+         f"scipy_lm/identify/{n}", "scipy lm", 300.0, 2000.0),
+        (f"  same, linear_qr vs scipy trf+jac", f"identifyBench/linear_qr_{n}",
+         f"scipy_trf/identify/{n}", "scipy trf", 50.0, None),
+        (f"identify 5 lengths, {n} touches, ceres_lm", f"identifyBench/ceres_lm_{n}",
+         f"scipy_lm/identify/{n}", "scipy lm", None, 20000.0),
+        (f"identify 5 lengths, {n} touches, nlopt", f"identifyBench/nlopt_simplex_{n}",
+         f"scipy_lm/identify/{n}", "scipy lm", None, None),
+    ]
+PAIRS += [
+    ("solve alone (problem built), 4 t., linear_qr", "solveBench/linear_qr_4", "scipy_lm/identify/4", "scipy lm",
+     None, 2000.0),
+    ("solve alone (problem built), 4 t., ceres_lm", "solveBench/ceres_lm_4", "scipy_lm/identify/4", "scipy lm",
+     None, 20000.0),
+    ("solve alone (problem built), 4 t., nlopt", "solveBench/nlopt_simplex_4", "scipy_lm/identify/4", "scipy lm",
+     None, None),
+    ("calibrate +5 offsets, 8 touches, ceres_lm", "calibrateBench/ceres_lm_8", "scipy_lm/calibrate/8",
+     "scipy lm", None, None),
+    ("  same, ceres_lm vs scipy trf+jac", "calibrateBench/ceres_lm_8", "scipy_trf/calibrate/8",
+     "scipy trf", None, None),
+    ("calibrate +5 offsets, 8 touches, nlopt", "calibrateBench/nlopt_simplex_8", "scipy_lm/calibrate/8",
+     "scipy lm", None, None),
 ]
 
 
@@ -22,24 +58,70 @@ def fmt(ns):
     return f"{ns:.0f} ns"
 
 
+# (what, benchmark, target MB/s): throughput rows, MB = 10^6 bytes of .lvm text.
+THROUGHPUT = [
+    ("gyro_adc: .lvm parse alone (60 s, 6 ch, 1 kHz)", "lvmParse", 100.0),
+    ("gyro_adc: whole session read (parse..relative)", "gyroAdcSession", None),
+]
+
 medians = {}
+rates = {}
 context = {}
-for path in sys.argv[1:]:
+batch = None
+for path in sorted(sys.argv[1:], key=lambda p: p.endswith("problems.json")):
+    if path.endswith("problems.json"):
+        continue
     with open(path) as f:
         doc = json.load(f)
-    context = doc.get("context", context)
+    context = doc.get("context") or context
+    batch = doc.get("batch", batch)
     for b in doc["benchmarks"]:
         if b.get("aggregate_name") == "median":
-            medians[b["run_name"]] = b["real_time"] * {"ns": 1, "us": 1e3, "ms": 1e6}[b["time_unit"]]
+            # CPU time: the machine is shared, so wall time includes other jobs' slices.
+            medians[b["run_name"]] = b.get("cpu_time", b["real_time"]) * {"ns": 1, "us": 1e3, "ms": 1e6}[b["time_unit"]]
+            if "bytes_per_second" in b:
+                rates[b["run_name"]] = b["bytes_per_second"] / 1e6
 
 print(f"machine: {platform.node()} {context.get('num_cpus', '?')} cpus, {context.get('date', '')}")
-print(f"{'what':40} {'kincal':>10} {'peer':>10} {'peer name':>10} {'ratio':>7} {'target':>7}")
-for what, mine, peer, peer_name, target in PAIRS:
+print(f"{'what':42} {'kincal':>10} {'peer':>10} {'peer name':>10} {'ratio':>8} {'target':>9}")
+missing = []
+for what, mine, peer, peer_name, target, bound in PAIRS:
     if mine not in medians:
+        missing.append(mine)
         continue
-    line = f"{what:40} {fmt(medians[mine]):>10}"
+    line = f"{what:42} {fmt(medians[mine]):>10}"
+    status = []
     if peer and peer in medians:
         ratio = medians[peer] / medians[mine]
-        status = "ok" if ratio >= target else "MISSED"
-        line += f" {fmt(medians[peer]):>10} {peer_name:>10} {ratio:6.2f}x {target:5.1f}x {status}"
+        line += f" {fmt(medians[peer]):>10} {peer_name:>10} {ratio:7.2f}x"
+        if target:
+            line += f" {target:7.1f}x"
+            status.append("ok" if ratio >= target else f"MISSED ({ratio / target:.2f} of it)")
+    else:
+        line += " " * 39
+    if bound:
+        line += f" <={fmt(bound)}"
+        status.append("ok" if medians[mine] <= bound else f"MISSED ({medians[mine] / bound:.1f}x over)")
+    print(line + (" " + ", ".join(status) if status else ""))
+for what, mine, target in THROUGHPUT:
+    if mine not in medians:
+        continue
+    line = f"{what:42} {fmt(medians[mine]):>10} {rates.get(mine, 0):8.1f} MB/s"
+    if target:
+        line += f" {'':18} >={target:.0f} MB/s " + ("ok" if rates.get(mine, 0) >= target else
+                                                 f"MISSED ({rates.get(mine, 0) / target:.2f} of it)")
     print(line)
+if batch:
+    j1, j2, small = batch["j1_200"], batch["j2_200"], batch["j1_50"]
+    print(f"{'kincal batch, 200 sessions, -j 1':42} {j1['seconds']:8.2f} s {200 / j1['seconds']:8.1f} sessions/s"
+          f"  peak {j1['peak_rss_kb'] / 1024:.0f} MB")
+    speedup = j1["seconds"] / j2["seconds"]
+    print(f"{'kincal batch, 200 sessions, -j 2':42} {j2['seconds']:8.2f} s {200 / j2['seconds']:8.1f} sessions/s"
+          f"  peak {j2['peak_rss_kb'] / 1024:.0f} MB  speed-up {speedup:.2f}x (>=1.8x "
+          + ("ok" if speedup >= 1.8 else f"MISSED ({speedup / 1.8:.2f} of it)") + ")")
+    growth = j1["peak_rss_kb"] / small["peak_rss_kb"]
+    print(f"{'  peak memory, 200 vs 50 sessions (-j 1)':42} {j1['peak_rss_kb'] / 1024:6.0f} MB vs "
+          f"{small['peak_rss_kb'] / 1024:.0f} MB: x{growth:.2f} "
+          + ("ok (does not grow)" if growth < 1.1 else "GROWS"))
+if missing:
+    print("not measured in this run: " + ", ".join(missing))

@@ -78,6 +78,11 @@ class Chain {
   friend void parameterJacobian(const Chain&, const ChainData&, Eigen::Ref<Eigen::Matrix3Xd>);
   friend void thetaJacobian(const Chain&, const ChainData&, Eigen::Ref<Eigen::Matrix3Xd>);
   friend void jointJacobian(const Chain&, const ChainData&, Eigen::Ref<Eigen::Matrix3Xd>);
+  friend void forwardKinematicsBatch(const Chain&, const Eigen::Ref<const Eigen::MatrixXd>&,
+                                     Eigen::Ref<Eigen::MatrixXd>);
+  friend void forwardKinematicsBatch(const Chain&, const Eigen::Ref<const Eigen::MatrixXd>&,
+                                     const Eigen::Ref<const Eigen::MatrixXd>&, Eigen::Ref<Eigen::MatrixXd>,
+                                     Eigen::Ref<Eigen::VectorXd>);
   void updateLengths();
 
   ModelDescription model_;
@@ -112,6 +117,26 @@ class ChainData {
 /// Forward kinematics: fills `data.base_T` for posture `q` (rad, size dof; checked only by an
 /// assert — call `Chain::checkPosture` on untrusted input).
 void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<const Eigen::VectorXd>& q);
+
+/// Forward kinematics of many postures at once (a whole swing): the end position of every sample,
+/// with the same semantics as `forwardKinematics` (home, offsets, scales, frozen joints, tool row)
+/// and without its frames. The trigonometry and the chain product run over blocks of 64 samples
+/// in stack arrays, so they vectorise (SSE2, two samples per instruction); sin and cos of
+/// `offset + scale·q` are kincal's own (≤ 2 ulp), turned by the home angle's exact sine and cosine,
+/// so a position agrees with `forwardKinematics` to rounding (~1e-12 mm), not bit for bit, and
+/// q = 0 gives the home posture exactly.
+/// `q`: N × dof, rad, one row per sample (`Swing::q`'s layout). `end_mm`: N × 3 (out), mm, base
+/// frame. Throws InputError on a size mismatch; values are not checked (non-finite in, non-finite
+/// out). Does not allocate.
+void forwardKinematicsBatch(const Chain& chain, const Eigen::Ref<const Eigen::MatrixXd>& q,
+                            Eigen::Ref<Eigen::MatrixXd> end_mm);
+
+/// Like the above, with the end point's speed: `q_rate` N × dof (rad/s, the joint rates dq/dt of
+/// each sample; frozen joints' rates are ignored, the others scaled like q), `speed_mps` N (out),
+/// |d(end)/dt| in m/s, computed exactly from the rates (the velocity recursion, not differences).
+void forwardKinematicsBatch(const Chain& chain, const Eigen::Ref<const Eigen::MatrixXd>& q,
+                            const Eigen::Ref<const Eigen::MatrixXd>& q_rate, Eigen::Ref<Eigen::MatrixXd> end_mm,
+                            Eigen::Ref<Eigen::VectorXd> speed_mps);
 
 /// ∂(end position)/∂q (mm/rad), 3×dof, at the posture of the last `forwardKinematics` call.
 /// Columns of frozen joints are zero; each column carries its joint's scale factor.
