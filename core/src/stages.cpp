@@ -373,7 +373,6 @@ Estimate identifyStaged(const ModelDescription& model, const std::vector<Touch>&
         e.report = solver.solve(problem, options.solver_options, where, x);
         diagnose(problem, x, e);
       }
-      total.converged = total.converged && e.report.converged;
       total.iterations += std::max(0, e.report.iterations);
       total.evaluations += std::max(0, e.report.evaluations);
       total.seconds += std::max(0.0, e.report.seconds);
@@ -432,6 +431,10 @@ Estimate identifyStaged(const ModelDescription& model, const std::vector<Touch>&
   }
   total.initial_cost = pass_initial_cost;
   total.final_cost = pass_final_cost;
+  // Converged: the kept (last) pass's solves converged and the passes settled. The probe passes
+  // that build the fixed-point Newton step do not count: one that stops on another criterion at a
+  // point the next pass leaves unchanged is no failure of the estimate.
+  for (const Estimate& e : last) total.converged = total.converged && e.report.converged;
   if (!settled) {
     total.converged = false;
     total.termination =
