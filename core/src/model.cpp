@@ -72,15 +72,16 @@ std::vector<std::string> ModelDescription::problems() const {
   std::set<std::string> seen;
   for (std::size_t i = 0; i < parameters.size(); ++i) {
     const BodyParameter& p = parameters[i];
-    const std::string at = format("/parameters/%zu", i);
-    if (p.name.empty()) problems.push_back(at + "/name: must not be empty");
-    if (!seen.insert(p.name).second) problems.push_back(at + "/name: duplicate name \"" + p.name + "\"");
+    // The JSON pointer is formatted only when there is a problem to report (this runs per Chain).
+    auto at = [&] { return format("/parameters/%zu", i); };
+    if (p.name.empty()) problems.push_back(at() + "/name: must not be empty");
+    if (!seen.insert(p.name).second) problems.push_back(at() + "/name: duplicate name \"" + p.name + "\"");
     for (const auto& alias : p.aliases) {
-      if (!seen.insert(alias).second) problems.push_back(at + "/aliases: duplicate name \"" + alias + "\"");
+      if (!seen.insert(alias).second) problems.push_back(at() + "/aliases: duplicate name \"" + alias + "\"");
     }
     if (!(std::isfinite(p.lower_mm) && std::isfinite(p.upper_mm) && std::isfinite(p.default_mm)) ||
         !(p.lower_mm <= p.default_mm && p.default_mm <= p.upper_mm)) {
-      problems.push_back(format("%s: expected min <= default <= max, got %g, %g, %g", at.c_str(), p.lower_mm,
+      problems.push_back(format("%s: expected min <= default <= max, got %g, %g, %g", at().c_str(), p.lower_mm,
                                 p.default_mm, p.upper_mm));
     }
   }
@@ -88,30 +89,30 @@ std::vector<std::string> ModelDescription::problems() const {
   for (std::size_t k = 0; k <= joints.size(); ++k) {
     if (k == joints.size() && !tool) break;
     const DhJoint& j = k < joints.size() ? joints[k] : *tool;
-    const std::string at = k < joints.size() ? format("/joints/%zu", k) : std::string("/tool");
+    auto at = [&] { return k < joints.size() ? format("/joints/%zu", k) : std::string("/tool"); };
     for (const auto* length : {&j.d, &j.a}) {
       for (const auto& [index, coefficient] : length->terms) {
         if (index < 0 || index >= n_params) {
-          problems.push_back(format("%s/%s: parameter index %d out of range 0..%d", at.c_str(),
+          problems.push_back(format("%s/%s: parameter index %d out of range 0..%d", at().c_str(),
                                     length == &j.d ? "d" : "a", index, n_params - 1));
         }
-        if (!std::isfinite(coefficient)) problems.push_back(at + ": coefficient is not finite");
+        if (!std::isfinite(coefficient)) problems.push_back(at() + ": coefficient is not finite");
       }
-      if (!std::isfinite(length->constant_mm)) problems.push_back(at + ": constant length is not finite");
+      if (!std::isfinite(length->constant_mm)) problems.push_back(at() + ": constant length is not finite");
     }
-    if (!std::isfinite(j.alpha) || !std::isfinite(j.home)) problems.push_back(at + ": alpha and home must be finite");
+    if (!std::isfinite(j.alpha) || !std::isfinite(j.home)) problems.push_back(at() + ": alpha and home must be finite");
     if (!(j.q_min <= j.q_max)) {
-      problems.push_back(format("%s: expected min <= max, got %g > %g", at.c_str(), j.q_min, j.q_max));
+      problems.push_back(format("%s: expected min <= max, got %g > %g", at().c_str(), j.q_min, j.q_max));
     }
   }
   for (std::size_t g = 0; g < gyros.size(); ++g) {
     const GyroMount& m = gyros[g];
-    const std::string at = format("/gyros/%zu", g);
+    auto at = [&] { return format("/gyros/%zu", g); };
     if (m.link < 1 || m.link > dof()) {
-      problems.push_back(format("%s/link: expected 1..%d, got %d", at.c_str(), dof(), m.link));
+      problems.push_back(format("%s/link: expected 1..%d, got %d", at().c_str(), dof(), m.link));
     }
     if (!(std::abs(m.axis.norm() - 1.0) < 1e-9)) {
-      problems.push_back(format("%s/axis: expected a unit vector, got norm %g", at.c_str(), m.axis.norm()));
+      problems.push_back(format("%s/axis: expected a unit vector, got norm %g", at().c_str(), m.axis.norm()));
     }
   }
   if (!start_posture.empty() && static_cast<int>(start_posture.size()) != dof()) {
