@@ -31,15 +31,6 @@ bool parseNumber(const std::string& text, double& out) {
   return end == text.c_str() + text.size() && errno != ERANGE && std::isfinite(out);
 }
 
-po::variables_map parse(const Args& args, const po::options_description& desc, bool& help) {
-  po::options_description all = desc;
-  all.add_options()("help,h", "show this help");
-  po::variables_map vm;
-  po::store(po::command_line_parser(args).options(all).run(), vm);
-  po::notify(vm);
-  help = vm.count("help") > 0;
-  return vm;
-}
 
 void loadPlugins(PluginRegistry& registry, const std::vector<std::string>& dirs) {
   registry.scanDefault();
@@ -48,12 +39,23 @@ void loadPlugins(PluginRegistry& registry, const std::vector<std::string>& dirs)
 
 }  // namespace
 
+po::variables_map parseArgs(const Args& args, const po::options_description& desc,
+                            const po::positional_options_description& positional, bool& help) {
+  po::options_description all = desc;
+  all.add_options()("help,h", "show this help");
+  po::variables_map vm;
+  po::store(po::command_line_parser(args).options(all).positional(positional).run(), vm);
+  po::notify(vm);
+  help = vm.count("help") > 0;
+  return vm;
+}
+
 int pluginsCommand(const Args& args) {
   po::options_description desc("kincal plugins");
   desc.add_options()("json", "print one JSON object")("plugin-dir", po::value<std::vector<std::string>>(),
                                                       "also scan this folder (repeatable)");
   bool help = false;
-  const auto vm = parse(args, desc, help);
+  const auto vm = parseArgs(args, desc, {}, help);
   if (help) {
     std::cout << "usage: kincal plugins [--json] [--plugin-dir DIR]...\n\n" << desc;
     return 0;
@@ -95,7 +97,7 @@ int fkCommand(const Args& args) {
       "plugin-dir", po::value<std::vector<std::string>>(), "also scan this plugin folder (repeatable)")(
       "json", "print exactly one JSON object");
   bool help = false;
-  const auto vm = parse(args, desc, help);
+  const auto vm = parseArgs(args, desc, {}, help);
   if (help) {
     std::cout << "usage: kincal fk --model NAME --q Q1,Q2,... [--param NAME=VALUE]... [--table FILE] [--json]\n\n"
               << desc;

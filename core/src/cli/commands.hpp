@@ -2,6 +2,7 @@
 // subcommand's name) and returns the exit code; errors are thrown and mapped in main.cpp.
 #pragma once
 
+#include <boost/program_options.hpp>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,12 @@ struct UsageError {
 };
 
 using Args = std::vector<std::string>;
+
+/// Parses a subcommand's arguments with its options (and `--help`); `help` says whether it was given.
+boost::program_options::variables_map parseArgs(const Args& args,
+                                                const boost::program_options::options_description& desc,
+                                                const boost::program_options::positional_options_description& positional,
+                                                bool& help);
 
 int pluginsCommand(const Args& args);
 int fkCommand(const Args& args);

@@ -22,21 +22,6 @@ using nlohmann::json;
 
 namespace kincal::cli {
 
-namespace {
-
-po::variables_map parseArgs(const Args& args, const po::options_description& desc,
-                            const po::positional_options_description& positional, bool& help) {
-  po::options_description all = desc;
-  all.add_options()("help,h", "show this help");
-  po::variables_map vm;
-  po::store(po::command_line_parser(args).options(all).positional(positional).run(), vm);
-  po::notify(vm);
-  help = vm.count("help") > 0;
-  return vm;
-}
-
-}  // namespace
-
 json loadRunConfig(const std::string& path, const std::vector<std::string>& sets) {
   json doc = readConfigFile(path);
   for (const auto& s : sets) applyConfigOverride(doc, s);

@@ -23,17 +23,6 @@ namespace kincal::cli {
 
 namespace {
 
-po::variables_map parseArgs(const Args& args, const po::options_description& desc,
-                            const po::positional_options_description& positional, bool& help) {
-  po::options_description all = desc;
-  all.add_options()("help,h", "show this help");
-  po::variables_map vm;
-  po::store(po::command_line_parser(args).options(all).positional(positional).run(), vm);
-  po::notify(vm);
-  help = vm.count("help") > 0;
-  return vm;
-}
-
 void writeFile(const fs::path& path, const std::string& bytes) {
   const fs::path tmp = path.string() + ".tmp";
   {
