@@ -4,7 +4,7 @@ find_package(orocos_kdl REQUIRED)
 
 add_executable(bench_kinematics bench_kinematics.cpp)
 target_link_libraries(bench_kinematics PRIVATE kincal::core kincal_warnings benchmark::benchmark ${orocos_kdl_LIBRARIES})
-target_include_directories(bench_kinematics PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models)
+target_include_directories(bench_kinematics PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models ${CMAKE_SOURCE_DIR}/tests)
 target_include_directories(bench_kinematics SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
 
 add_executable(bench_identify bench_identify.cpp)

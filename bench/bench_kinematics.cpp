@@ -10,9 +10,11 @@
 #include <vector>
 
 #include "builtin_models.hpp"
+#include "kdl_support.hpp"
 #include "kincal/chain.hpp"
 
 using namespace kincal;
+using kincal::test::toKdl;
 
 namespace {
 
@@ -30,18 +32,6 @@ std::vector<Eigen::VectorXd> postures(const Chain& chain, std::size_t count, uns
     out.push_back(q);
   }
   return out;
-}
-
-KDL::Chain toKdl(const Chain& chain) {
-  KDL::Chain kdl;
-  for (int k = 0; k < chain.rowCount(); ++k) {
-    const DhJoint& row = chain.row(k);
-    const KDL::Joint joint =
-        k < chain.dof() ? KDL::Joint(KDL::Joint::RotZ) : KDL::Joint(KDL::Joint::None);
-    kdl.addSegment(
-        KDL::Segment(joint, KDL::Frame::DH(chain.a(k), row.alpha, chain.d(k), row.home)));
-  }
-  return kdl;
 }
 
 void kincalFk(benchmark::State& state, const char* model) {

@@ -10,25 +10,15 @@
 #include <random>
 
 #include "builtin_models.hpp"
+#include "kdl_support.hpp"
 #include "kincal/chain.hpp"
 #include "kincal/error.hpp"
 #include "test_support.hpp"
 
 using namespace kincal;
+using kincal::test::toKdl;
 
 namespace {
-
-KDL::Chain toKdl(const Chain& chain) {
-  KDL::Chain kdl;
-  for (int k = 0; k < chain.rowCount(); ++k) {
-    const DhJoint& row = chain.row(k);
-    const KDL::Joint joint =
-        k < chain.dof() ? KDL::Joint(KDL::Joint::RotZ) : KDL::Joint(KDL::Joint::None);
-    kdl.addSegment(
-        KDL::Segment(joint, KDL::Frame::DH(chain.a(k), row.alpha, chain.d(k), row.home)));
-  }
-  return kdl;
-}
 
 /// N random postures (N × dof) inside the ranges of motion.
 Eigen::MatrixXd randomSwing(const Chain& chain, Eigen::Index count, std::mt19937_64& rng) {

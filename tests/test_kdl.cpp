@@ -8,24 +8,12 @@
 #include <random>
 
 #include "builtin_models.hpp"
+#include "kdl_support.hpp"
 #include "kincal/chain.hpp"
 #include "test_support.hpp"
 
 using namespace kincal;
-
-namespace {
-
-KDL::Chain toKdl(const Chain& chain) {
-  KDL::Chain kdl;
-  for (int k = 0; k < chain.rowCount(); ++k) {
-    const DhJoint& row = chain.row(k);
-    const KDL::Joint joint = k < chain.dof() ? KDL::Joint(KDL::Joint::RotZ) : KDL::Joint(KDL::Joint::None);
-    kdl.addSegment(KDL::Segment(joint, KDL::Frame::DH(chain.a(k), row.alpha, chain.d(k), row.home)));
-  }
-  return kdl;
-}
-
-}  // namespace
+using kincal::test::toKdl;
 
 TEST_CASE("forward kinematics agrees with Orocos KDL at 1000 random postures per model") {
   for (const char* name : {"dh12", "dh11", "dh6", "dh4"}) {
