@@ -1,10 +1,15 @@
 // ceres_lm: Ceres' trust-region solver (Levenberg–Marquardt, or dogleg) with dense QR, the
 // Problem's analytic Jacobian, bounds and an optional robust loss. The only translation unit of
-// kincal that includes Ceres.
+// kincal that includes Ceres. Per-solve overhead is cut three ways (docs/decisions.md): one
+// residual block for all the non-robust groups, a one-point evaluation cache, and bounds handed to
+// Ceres only when the solve comes near one.
 #include <ceres/ceres.h>
 
+#include <cmath>
+#include <cstring>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
@@ -12,24 +17,83 @@
 
 namespace {
 
-/// The residual group g of a kincal::Problem as one Ceres residual block over one parameter block
-/// x.
-class GroupCost final : public ceres::CostFunction {
- public:
-  GroupCost(const kincal::Problem& problem, int group) : problem_(problem), group_(group) {
-    set_num_residuals(problem.groupSize(group));
-    mutable_parameter_block_sizes()->push_back(problem.parameterCount());
+/// Whether a solve without Ceres bounds ever came near the bounds: every point Ceres evaluates is
+/// checked against [lower + margin, upper - margin].
+struct BoundsWatch {
+  const double* lower = nullptr;
+  const double* upper = nullptr;
+  double margin = 0.0;
+  bool touched = false;
+
+  void check(const double* x, int n) {
+    for (int i = 0; i < n; ++i) {
+      if (x[i] <= lower[i] + margin || x[i] >= upper[i] - margin) touched = true;
+    }
   }
+};
+
+/// Residual groups of a kincal::Problem as one Ceres residual block over the one parameter block
+/// x, their rows stacked in the order given. It remembers its last evaluation, Jacobian included:
+/// Ceres evaluates each point up to three times (the bounded line search with its gradient, the
+/// candidate's cost, the Jacobian once the step is accepted), and `evaluateGroup` is a pure
+/// function of x whose residuals do not depend on whether the Jacobian is asked for, so a repeat at
+/// the same bits is answered from the copy, bit for bit what a fresh evaluation returns. A
+/// cost-only call computes the Jacobian too (most candidates are accepted, and then Ceres asks for
+/// it at the same point).
+class GroupsCost final : public ceres::CostFunction {
+ public:
+  GroupsCost(const kincal::Problem& problem, std::vector<int> groups, BoundsWatch* watch)
+      : problem_(problem), groups_(std::move(groups)), watch_(watch), n_(problem.parameterCount()) {
+    int rows = 0;
+    for (int g : groups_) rows += problem.groupSize(g);
+    set_num_residuals(rows);
+    mutable_parameter_block_sizes()->push_back(n_);
+    const auto m = static_cast<std::size_t>(rows), n = static_cast<std::size_t>(n_);
+    x_.resize(n);
+    r_.resize(m);
+    J_.resize(m * n);
+  }
+
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
-    problem_.evaluateGroup(group_, parameters[0], residuals,
-                           jacobians != nullptr ? jacobians[0] : nullptr);
+    const double* x = parameters[0];
+    double* J = jacobians != nullptr ? jacobians[0] : nullptr;
+    const std::size_t n = x_.size();
+    if (!have_ || std::memcmp(x, x_.data(), n * sizeof(double)) != 0) {
+      if (watch_ != nullptr) watch_->check(x, n_);
+      have_ = false;
+      std::size_t row = 0;
+      for (int g : groups_) {
+        problem_.evaluateGroup(g, x, r_.data() + row, J_.data() + row * n);
+        row += static_cast<std::size_t>(problem_.groupSize(g));
+      }
+      std::memcpy(x_.data(), x, n * sizeof(double));
+      have_ = true;
+    }
+    std::memcpy(residuals, r_.data(), r_.size() * sizeof(double));
+    if (J != nullptr) std::memcpy(J, J_.data(), J_.size() * sizeof(double));
     return true;
   }
 
  private:
   const kincal::Problem& problem_;
-  int group_;
+  std::vector<int> groups_;
+  BoundsWatch* watch_;
+  int n_;
+  mutable std::vector<double> x_, r_, J_;
+  mutable bool have_ = false;
+};
+
+/// Stops a solve as soon as the BoundsWatch has seen a bound.
+class StopAtBound final : public ceres::IterationCallback {
+ public:
+  explicit StopAtBound(const BoundsWatch& watch) : watch_(watch) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
+    return watch_.touched ? ceres::SOLVER_ABORT : ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  const BoundsWatch& watch_;
 };
 
 struct Options {
@@ -44,8 +108,11 @@ struct Options {
 
 Options readOptions(const nlohmann::json& json, const std::string& where,
                     std::vector<std::string>& problems) {
-  kincal::OptionsReader reader(json, where);
   Options o;
+  problems.clear();
+  // No options (the usual call): the defaults, without the reader's string work.
+  if (json.is_null() || (json.is_object() && json.empty())) return o;
+  kincal::OptionsReader reader(json, where);
   o.max_iterations = reader.integer("max_iterations", o.max_iterations, 1, 1000000);
   o.function_tolerance = reader.number("function_tolerance", o.function_tolerance, 0.0, 1.0);
   o.gradient_tolerance = reader.number("gradient_tolerance", o.gradient_tolerance, 0.0, 1.0);
@@ -86,26 +153,51 @@ class CeresLm final : public kincal::SolverPlugin {
     for (int i = 0; i < n; ++i)
       x[i] = std::min(std::max(x[i], problem.lower()[i]), problem.upper()[i]);
 
+    if (problem.groupCount() == 0) {
+      throw kincal::InputError(where + ": the problem has no residuals");
+    }
+
+    // Bounds. Ceres' trust-region minimizer runs a projected Armijo line search on every step of a
+    // bounded problem (one more cost-and-gradient evaluation per iteration and its bookkeeping,
+    // about a fifth of a small solve) whether or not a bound is active. So a bounded problem
+    // is first solved without Ceres bounds, watching every point Ceres evaluates; if one comes
+    // within the gradient tolerance of a bound (where the bounded solve would project a step or
+    // its gradient), that solve stops and the problem is solved again from the start with the
+    // bounds (docs/decisions.md). A result of the first solve never came near a bound.
+    const Eigen::VectorXd x0 = x;
+    BoundsWatch watch;
+    watch.lower = problem.lower().data();
+    watch.upper = problem.upper().data();
+    watch.margin = o.gradient_tolerance;
+    bool bounded = false;
+    for (int i = 0; i < n; ++i) {
+      if (std::isfinite(problem.lower()[i]) || std::isfinite(problem.upper()[i])) bounded = true;
+    }
+    if (bounded) watch.check(x.data(), n);  // a start on a bound goes straight to the bounded solve
+
     ceres::Problem::Options problem_options;
     problem_options.cost_function_ownership = ceres::TAKE_OWNERSHIP;
     problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
     ceres::Problem cp(problem_options);
+    // One residual block per robust group (the loss applies to each group's norm), one for all the
+    // others together (Ceres' per-block overhead is per evaluation).
+    std::vector<int> plain;
     for (int g = 0; g < problem.groupCount(); ++g) {
       ceres::LossFunction* rho = nullptr;
       if (problem.groupRobust(g)) {
         if (loss.kind == kincal::LossKind::kHuber) rho = new ceres::HuberLoss(loss.scale);
         if (loss.kind == kincal::LossKind::kCauchy) rho = new ceres::CauchyLoss(loss.scale);
       }
-      cp.AddResidualBlock(new GroupCost(problem, g), rho, x.data());
+      if (rho == nullptr) {
+        plain.push_back(g);
+      } else {
+        cp.AddResidualBlock(new GroupsCost(problem, {g}, bounded ? &watch : nullptr), rho,
+                            x.data());
+      }
     }
-    if (problem.groupCount() == 0) {
-      throw kincal::InputError(where + ": the problem has no residuals");
-    }
-    for (int i = 0; i < n; ++i) {
-      if (std::isfinite(problem.lower()[i]))
-        cp.SetParameterLowerBound(x.data(), i, problem.lower()[i]);
-      if (std::isfinite(problem.upper()[i]))
-        cp.SetParameterUpperBound(x.data(), i, problem.upper()[i]);
+    if (!plain.empty()) {
+      cp.AddResidualBlock(new GroupsCost(problem, std::move(plain), bounded ? &watch : nullptr),
+                          nullptr, x.data());
     }
 
     ceres::Solver::Options options;
@@ -124,7 +216,27 @@ class CeresLm final : public kincal::SolverPlugin {
     if (!options.IsValid(&why)) throw kincal::ConfigError(where + ": " + why);
 
     ceres::Solver::Summary summary;
-    ceres::Solve(options, &cp, &summary);
+    double seconds = 0.0;
+    StopAtBound stop(watch);
+    if (!watch.touched) {
+      if (bounded) options.callbacks.push_back(&stop);
+      ceres::Solve(options, &cp, &summary);
+      seconds += summary.total_time_in_seconds;
+    }
+    if (watch.touched) {
+      // The report is this solve's (the aborted one's work is only in `seconds`).
+      options.callbacks.clear();
+      x = x0;
+      for (int i = 0; i < n; ++i) {
+        if (std::isfinite(problem.lower()[i]))
+          cp.SetParameterLowerBound(x.data(), i, problem.lower()[i]);
+        if (std::isfinite(problem.upper()[i]))
+          cp.SetParameterUpperBound(x.data(), i, problem.upper()[i]);
+      }
+      summary = ceres::Solver::Summary();
+      ceres::Solve(options, &cp, &summary);
+      seconds += summary.total_time_in_seconds;
+    }
     report.converged = summary.termination_type == ceres::CONVERGENCE ||
                        summary.termination_type == ceres::USER_SUCCESS;
     report.termination = summary.message;
@@ -136,7 +248,7 @@ class CeresLm final : public kincal::SolverPlugin {
     report.evaluations = summary.num_residual_evaluations;
     report.initial_cost = summary.initial_cost;
     report.final_cost = summary.final_cost;
-    report.seconds = summary.total_time_in_seconds;
+    report.seconds = seconds;
     report.x = x;
     return report;
   }
