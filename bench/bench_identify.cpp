@@ -121,6 +121,7 @@ void solveBench(benchmark::State& state, const char* solver_name, int count) {
   SolveReport report = s->solve(problem, options, "/solver/options", x);
   if (!report.converged) state.SkipWithError(("not converged: " + report.termination).c_str());
   for (auto _ : state) {
+    problem.forgetEvaluations();  // a cold solve: no evaluation cached from the last iteration
     x = problem.initial();
     report = s->solve(problem, options, "/solver/options", x);
     benchmark::DoNotOptimize(x.data());

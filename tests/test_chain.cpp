@@ -296,3 +296,36 @@ TEST_CASE("bad parameter and posture input gets a clear error") {
   CHECK_THROWS_WITH_AS(chain.setParameters(Eigen::VectorXd::Zero(4)),
                        doctest::Contains("wrong number of body parameters; expected 5"), InputError);
 }
+
+TEST_CASE("forward kinematics' sincos cache and updatePositions give the bits of a fresh evaluation") {
+  std::mt19937_64 rng(77);
+  for (const auto& model : {builtin::dh6(), builtin::dh12(), builtin::dh11(), builtin::dh4()}) {
+    CAPTURE(model.name);
+    Chain chain(model);
+    ChainData reused(chain);
+    for (int trial = 0; trial < 200; ++trial) {
+      const Eigen::VectorXd q = test::randomPosture(chain, rng);
+      // The same posture twice in the reused workspace (the second reuses the sines and cosines),
+      // against a fresh workspace: equal bit for bit.
+      forwardKinematics(chain, reused, q);
+      forwardKinematics(chain, reused, q);
+      ChainData fresh(chain);
+      forwardKinematics(chain, fresh, q);
+      for (std::size_t k = 0; k < fresh.base_T.size(); ++k) CHECK((reused.base_T[k].array() == fresh.base_T[k].array()).all());
+      // Other lengths, same posture: updatePositions on the old frames equals a fresh evaluation.
+      chain.setParameters(test::randomParameters(chain, rng, 0.3));
+      updatePositions(chain, reused.base_T);
+      ChainData again(chain);
+      forwardKinematics(chain, again, q);
+      for (std::size_t k = 0; k < again.base_T.size(); ++k) CHECK((reused.base_T[k].array() == again.base_T[k].array()).all());
+      // A posture with one joint exactly at home (delta 0) after a cached one: the home's exact
+      // values, not the cache.
+      Eigen::VectorXd q0 = q;
+      q0[0] = 0.0;
+      forwardKinematics(chain, reused, q0);
+      ChainData home(chain);
+      forwardKinematics(chain, home, q0);
+      for (std::size_t k = 0; k < home.base_T.size(); ++k) CHECK((reused.base_T[k].array() == home.base_T[k].array()).all());
+    }
+  }
+}

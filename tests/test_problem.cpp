@@ -292,7 +292,7 @@ TEST_CASE("refusals: each with its exact message") {
       identify(dh6, {home}, o, lr),
       "identify: the touches cannot identify upper_arm, forearm and club separately: 2 "
       "combinations, "
-      "e.g. -1·upper_arm + 1·club does not change any touch residual (smallest scaled singular "
+      "e.g. -0.5·upper_arm - 0.5·forearm + 1·club does not change any touch residual (smallest scaled singular "
       "value "
       "0, largest 1.73; hint: add touches in other postures or free fewer parameters)",
       IdentifiabilityError);
@@ -307,4 +307,56 @@ TEST_CASE("refusals: each with its exact message") {
   o.touches = {"T1", "X9"};
   CHECK_THROWS_WITH_AS(identify(dh6, someTouches(dh6, 3, 1), o, lr),
                        "identify: touch 2: unknown touch \"X9\"; known: T1, T2, T3", InputError);
+}
+
+TEST_CASE("cached evaluations give the bits of a fresh problem's, in any order of calls") {
+  // The touch problem keeps each touch's last frames, residual and Jacobian; a solver that comes
+  // back to a point, or asks for the Jacobian after the residuals, gets copies. Every result must
+  // equal a fresh problem's evaluation at that point, bit for bit.
+  const ModelDescription model = builtin::dh6();
+  std::mt19937_64 rng(41);
+  const auto touches = fixtures::addNoise(someTouches(model, 5, 43), 0.3 * kDeg, 1.0, rng);
+  std::vector<ProblemSpec> specs(4);
+  for (auto& spec : specs) spec.free = {"shoulder_height", "upper_arm", "forearm", "club"};
+  specs[1].joint_offsets = {1, 3, 5};
+  specs[1].joint_scales = {2, 4};
+  specs[2].errors_in_variables = true;
+  specs[2].angle_sigma_rad = 0.01;
+  specs[2].position_sigma_mm = 2.0;
+  specs[3].position_sigma_mm = 2.0;  // weighted
+  specs[3].angle_sigma_rad = 0.01;
+  specs[3].priors = {{"club", 900.0, 30.0}};
+  for (std::size_t which = 0; which < specs.size(); ++which) {
+    CAPTURE(which);
+    Chain chain(model);
+    const TouchProblem problem(chain, touches, specs[which], "t");
+    std::vector<Eigen::VectorXd> points;
+    for (int i = 0; i < 6; ++i) {
+      Eigen::VectorXd x = problem.initial();
+      for (Eigen::Index k = 0; k < x.size(); ++k) x[k] += (i == 0 ? 0.0 : 1e-3 * (1 + std::abs(x[k]))) * std::normal_distribution<double>()(rng);
+      points.push_back(x);
+    }
+    // Residuals then Jacobian, repeats, returns to earlier points, residuals only, touch errors.
+    const int order[] = {0, 0, 1, 2, 1, 0, 3, 4, 4, 5, 2, 0};
+    for (int step = 0; step < 12; ++step) {
+      const Eigen::VectorXd& x = points[static_cast<std::size_t>(order[step])];
+      CAPTURE(step);
+      Eigen::VectorXd r, r_fresh;
+      Eigen::MatrixXd J, J_fresh;
+      const bool with_jacobian = step % 3 != 1;
+      problem.evaluate(x, r, with_jacobian ? &J : nullptr);
+      const TouchProblem fresh(chain, touches, specs[which], "t");
+      fresh.evaluate(x, r_fresh, with_jacobian ? &J_fresh : nullptr);
+      CHECK((r.array() == r_fresh.array()).all());
+      if (with_jacobian) CHECK((J.array() == J_fresh.array()).all());
+      CHECK((problem.touchErrors(x).array() == fresh.touchErrors(x).array()).all());
+      CHECK(problem.cost(x) == fresh.cost(x));
+    }
+    problem.forgetEvaluations();
+    Eigen::VectorXd r, r_fresh;
+    problem.evaluate(points[3], r, nullptr);
+    const TouchProblem fresh(chain, touches, specs[which], "t");
+    fresh.evaluate(points[3], r_fresh, nullptr);
+    CHECK((r.array() == r_fresh.array()).all());
+  }
 }

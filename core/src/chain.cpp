@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstring>
 #include <random>
+#include <limits>
 #include <sstream>
 
 #include "kincal/error.hpp"
@@ -14,12 +15,13 @@
 
 namespace kincal {
 
-Chain::Chain(ModelDescription model) : model_(std::move(model)) {
-  model_.validate("model \"" + model_.name + "\"");
-  dof_ = model_.dof();
-  rows_ = dof_ + (model_.tool ? 1 : 0);
+Chain::Chain(ModelDescription model)
+    : model_(std::make_shared<const ModelDescription>(std::move(model))) {
+  model_->validate("model \"" + model_->name + "\"");
+  dof_ = model_->dof();
+  rows_ = dof_ + (model_->tool ? 1 : 0);
   const auto n = static_cast<Eigen::Index>(rows_);
-  parameters_ = model_.defaults();
+  parameters_ = model_->defaults();
   d_.setZero(n);
   a_.setZero(n);
   sin_alpha_.resize(n);
@@ -55,7 +57,7 @@ Chain::Chain(ModelDescription model) : model_(std::move(model)) {
 }
 
 const DhJoint& Chain::row(int k) const {
-  return k < dof_ ? model_.joints[static_cast<std::size_t>(k)] : *model_.tool;
+  return k < dof_ ? model_->joints[static_cast<std::size_t>(k)] : *model_->tool;
 }
 
 void Chain::updateLengths() {
@@ -69,7 +71,7 @@ void Chain::updateLengths() {
 void Chain::setParameters(const Eigen::Ref<const Eigen::VectorXd>& values_mm) {
   if (values_mm.size() != parameters_.size()) {
     throw InputError(format("%s: setParameters: wrong number of body parameters; expected %d (%s), got %d",
-                            model_.name.c_str(), parameterCount(), model_.parameterList().c_str(),
+                            model_->name.c_str(), parameterCount(), model_->parameterList().c_str(),
                             static_cast<int>(values_mm.size())));
   }
   parameters_ = values_mm;
@@ -77,10 +79,10 @@ void Chain::setParameters(const Eigen::Ref<const Eigen::VectorXd>& values_mm) {
 }
 
 void Chain::setParameter(const std::string& name_or_alias, double value_mm) {
-  const int index = model_.parameterIndex(name_or_alias);
+  const int index = model_->parameterIndex(name_or_alias);
   if (index < 0) {
-    throw InputError(format("%s: unknown parameter \"%s\"; known: %s", model_.name.c_str(),
-                            name_or_alias.c_str(), model_.parameterList().c_str()));
+    throw InputError(format("%s: unknown parameter \"%s\"; known: %s", model_->name.c_str(),
+                            name_or_alias.c_str(), model_->parameterList().c_str()));
   }
   parameters_[index] = value_mm;
   updateLengths();
@@ -88,7 +90,7 @@ void Chain::setParameter(const std::string& name_or_alias, double value_mm) {
 
 void Chain::setJointOffsets(const Eigen::Ref<const Eigen::VectorXd>& offsets_rad) {
   if (offsets_rad.size() != dof_) {
-    throw InputError(format("%s: joint offsets: expected %d values, got %d", model_.name.c_str(), dof_,
+    throw InputError(format("%s: joint offsets: expected %d values, got %d", model_->name.c_str(), dof_,
                             static_cast<int>(offsets_rad.size())));
   }
   offset_ = offsets_rad;
@@ -96,7 +98,7 @@ void Chain::setJointOffsets(const Eigen::Ref<const Eigen::VectorXd>& offsets_rad
 
 void Chain::setJointScales(const Eigen::Ref<const Eigen::VectorXd>& scales) {
   if (scales.size() != dof_) {
-    throw InputError(format("%s: joint scales: expected %d values, got %d", model_.name.c_str(), dof_,
+    throw InputError(format("%s: joint scales: expected %d values, got %d", model_->name.c_str(), dof_,
                             static_cast<int>(scales.size())));
   }
   scale_ = scales;
@@ -104,7 +106,7 @@ void Chain::setJointScales(const Eigen::Ref<const Eigen::VectorXd>& scales) {
 
 void Chain::freezeJoint(int joint, double q_rad) {
   if (joint < 0 || joint >= dof_) {
-    throw InputError(format("%s: freezeJoint: joint %d does not exist; expected 1..%d", model_.name.c_str(),
+    throw InputError(format("%s: freezeJoint: joint %d does not exist; expected 1..%d", model_->name.c_str(),
                             joint + 1, dof_));
   }
   frozen_[static_cast<std::size_t>(joint)] = 1;
@@ -113,7 +115,7 @@ void Chain::freezeJoint(int joint, double q_rad) {
 
 void Chain::releaseJoint(int joint) {
   if (joint < 0 || joint >= dof_) {
-    throw InputError(format("%s: releaseJoint: joint %d does not exist; expected 1..%d", model_.name.c_str(),
+    throw InputError(format("%s: releaseJoint: joint %d does not exist; expected 1..%d", model_->name.c_str(),
                             joint + 1, dof_));
   }
   frozen_[static_cast<std::size_t>(joint)] = 0;
@@ -122,7 +124,7 @@ void Chain::releaseJoint(int joint) {
 void Chain::checkPosture(const Eigen::Ref<const Eigen::VectorXd>& q, const std::string& where) const {
   if (q.size() != dof_) {
     throw InputError(format("%s: wrong number of joint values for %s; expected %d, got %d", where.c_str(),
-                            model_.name.c_str(), dof_, static_cast<int>(q.size())));
+                            model_->name.c_str(), dof_, static_cast<int>(q.size())));
   }
   for (Eigen::Index k = 0; k < q.size(); ++k) {
     if (!std::isfinite(q[k])) {
@@ -134,7 +136,10 @@ void Chain::checkPosture(const Eigen::Ref<const Eigen::VectorXd>& q, const std::
 ChainData::ChainData(const Chain& chain)
     : base_T(static_cast<std::size_t>(chain.rowCount() + 1), Affine34::Zero()),
       theta(Eigen::VectorXd::Zero(chain.dof())),
-      q(Eigen::VectorXd::Zero(chain.dof())) {
+      q(Eigen::VectorXd::Zero(chain.dof())),
+      trig_cache(3, chain.dof()) {
+  trig_cache.row(0).setConstant(std::numeric_limits<double>::quiet_NaN());
+  trig_cache.bottomRows(2).setZero();
   base_T[0].leftCols<3>().setIdentity();
 }
 
@@ -240,6 +245,7 @@ void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<con
   const double* qv = q.data();
   double* data_q = data.q.data();
   double* data_theta = data.theta.data();
+  double* trig = data.trig_cache.data();  // per joint: theta, sin, cos
   const int dof = chain.dof_;
   double sin_theta[kRowBlock], cos_theta[kRowBlock];
   for (int k0 = 0; k0 < chain.rows_; k0 += kRowBlock) {
@@ -256,8 +262,21 @@ void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<con
         data_q[k] = qk;
         const double delta = offset[k] + scale[k] * qk;
         const double theta = home[k] + delta;
+        if (delta != 0.0) {
+          // The same angle as last time (a touch problem varies the lengths, not the postures):
+          // the sine and cosine computed then, the same bits.
+          double* cached = trig + 3 * k;
+          if (theta == cached[0]) {
+            s = cached[1];
+            c = cached[2];
+          } else {
+            sinCos(theta, s, c);
+            cached[0] = theta;
+            cached[1] = s;
+            cached[2] = c;
+          }
+        }
         data_theta[k] = theta;
-        if (delta != 0.0) sinCos(theta, s, c);
       }
       sin_theta[k - k0] = s;
       cos_theta[k - k0] = c;
@@ -299,6 +318,31 @@ void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<con
       T[0] = x0, T[1] = x1, T[2] = x2, T[3] = y0, T[4] = y1, T[5] = y2;
       T[6] = z0, T[7] = z1, T[8] = z2, T[9] = p0, T[10] = p1, T[11] = p2;
     }
+  }
+}
+
+void updatePositions(const Chain& chain, std::span<Affine34> base_T) {
+  assert(static_cast<int>(base_T.size()) == chain.rows_ + 1);
+  const double* d = chain.d_.data();
+  const double* a = chain.a_.data();
+  double p0 = 0, p1 = 0, p2 = 0;
+  for (int k = 0; k < chain.rows_; ++k) {
+    const double* P = base_T[static_cast<std::size_t>(k)].data();  // frame k-1: its z
+    double* T = base_T[static_cast<std::size_t>(k) + 1].data();     // frame k: its x, then p
+    const double pz0 = P[6], pz1 = P[7], pz2 = P[8];
+    const double nx0 = T[0], nx1 = T[1], nx2 = T[2];
+    const double dk = d[k], ak = a[k];
+    // forwardKinematics' position update, term for term.
+    if (dk != 0.0 && ak != 0.0) {
+      p0 += dk * pz0 + ak * nx0;
+      p1 += dk * pz1 + ak * nx1;
+      p2 += dk * pz2 + ak * nx2;
+    } else if (ak != 0.0) {
+      p0 += ak * nx0, p1 += ak * nx1, p2 += ak * nx2;
+    } else if (dk != 0.0) {
+      p0 += dk * pz0, p1 += dk * pz1, p2 += dk * pz2;
+    }
+    T[9] = p0, T[10] = p1, T[11] = p2;
   }
 }
 

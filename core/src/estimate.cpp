@@ -7,6 +7,7 @@
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/linalg.hpp"
 
 namespace kincal {
 
@@ -52,14 +53,16 @@ bool Estimate::anyAtBound() const {
   return false;
 }
 
-void checkIdentifiable(const TouchProblem& problem, const std::string& where) {
+namespace {
+
+/// The checks that need no Jacobian: touches present, enough equations, distinct touches, no
+/// parameters that enter the model only through the same sum.
+void checkStructure(const TouchProblem& problem, const std::string& where) {
   const int m = problem.residualCount();
   const int n = problem.parameterCount();
   const auto& names = problem.parameterNames();
   const int structural = problem.structuralCount();
-  std::vector<std::string> structural_names(names.begin(), names.begin() + structural);
-  const Chain start_chain = problem.chainAt(problem.initial());
-  const ModelDescription& model = start_chain.model();
+  const ModelDescription& model = problem.model();
   const auto& touches = problem.touches();
 
   if (touches.empty()) {
@@ -67,6 +70,7 @@ void checkIdentifiable(const TouchProblem& problem, const std::string& where) {
         where + ": no touches; expected at least one (hint: list the touches to use)");
   }
   if (m < n) {
+    const std::vector<std::string> structural_names(names.begin(), names.begin() + structural);
     throw IdentifiabilityError(
         format("%s: %zu touches give %d equations for %d unknowns (%s); expected at least %d "
                "equations (hint: add "
@@ -103,20 +107,24 @@ void checkIdentifiable(const TouchProblem& problem, const std::string& where) {
       }
       return out;
     };
+    std::vector<std::vector<std::tuple<int, int, double>>> signatures;
+    signatures.reserve(free.size());
+    for (int p : free) signatures.push_back(appearances(p));
     std::vector<char> used(free.size(), 0);
     for (std::size_t i = 0; i < free.size(); ++i) {
       if (used[i]) continue;
-      const auto sig = appearances(free[i]);
+      const auto& sig = signatures[i];
       if (sig.empty()) {
         throw IdentifiabilityError(
             format("%s: %s does not enter %s; it cannot be identified (hint: do not free it)",
                    where.c_str(), model.parameters[static_cast<std::size_t>(free[i])].name.c_str(),
                    model.name.c_str()));
       }
-      std::vector<std::string> group = {model.parameters[static_cast<std::size_t>(free[i])].name};
+      std::vector<std::string> group;  // filled only when another parameter shares the signature
       for (std::size_t j = i + 1; j < free.size(); ++j) {
-        if (!used[j] && appearances(free[j]) == sig) {
+        if (!used[j] && signatures[j] == sig) {
           used[j] = 1;
+          if (group.empty()) group.push_back(model.parameters[static_cast<std::size_t>(free[i])].name);
           group.push_back(model.parameters[static_cast<std::size_t>(free[j])].name);
         }
       }
@@ -128,14 +136,33 @@ void checkIdentifiable(const TouchProblem& problem, const std::string& where) {
       }
     }
   }
-  // Numerical: rank of the column-scaled Jacobian at the start.
+}
+
+/// The residuals, the Jacobian and the SVD of its column-scaled form at one point: what the rank
+/// check and the diagnostics both need. Computed once per point (and once per solve for a linear
+/// problem, whose Jacobian does not depend on x).
+struct Linearisation {
   Eigen::VectorXd r;
   Eigen::MatrixXd J;
-  problem.evaluate(problem.initial(), r, &J);
-  const Eigen::VectorXd scale = columnScale(J);
-  const Eigen::MatrixXd Js = J * scale.asDiagonal();
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Js, Eigen::ComputeFullV);
-  const Eigen::VectorXd& s = svd.singularValues();
+  Eigen::VectorXd scale;  // column scale D: J·D has unit columns
+  ThinSvd svd;            // of J·D
+};
+
+void linearise(const TouchProblem& problem, const Eigen::Ref<const Eigen::VectorXd>& x,
+               Linearisation& lin) {
+  problem.evaluate(x, lin.r, &lin.J);
+  lin.scale = columnScale(lin.J);
+  // With m >= n (checked before) the thin V is the full one: the null space is in it.
+  lin.svd.compute(lin.J * lin.scale.asDiagonal());
+}
+
+/// Numerical: the rank of the column-scaled Jacobian `lin` (at the start).
+void checkRank(const TouchProblem& problem, const std::string& where, const Linearisation& lin) {
+  const int n = problem.parameterCount();
+  const auto& names = problem.parameterNames();
+  const Eigen::MatrixXd& J = lin.J;
+  const auto& svd = lin.svd;
+  const Eigen::VectorXd& s = svd.s;
   if (s.size() == 0) return;
   const double smax = s[0];
   // A column that is zero (to round-off, relative to the largest column) is an unknown no touch
@@ -159,7 +186,7 @@ void checkIdentifiable(const TouchProblem& problem, const std::string& where) {
     int nullity = 0;
     for (Eigen::Index i = 0; i < s.size(); ++i) nullity += s[i] > kRankTolerance * smax ? 0 : 1;
     nullity += n - static_cast<int>(s.size());
-    const Eigen::MatrixXd null = svd.matrixV().rightCols(nullity);
+    const Eigen::MatrixXd null = svd.V.rightCols(nullity);
     std::vector<std::string> parts;
     for (int c = 0; c < n; ++c) {
       if (null.row(c).norm() >= 0.05) parts.push_back(names[static_cast<std::size_t>(c)]);
@@ -186,17 +213,28 @@ void checkIdentifiable(const TouchProblem& problem, const std::string& where) {
   }
 }
 
-void diagnose(const TouchProblem& problem, const Eigen::VectorXd& x, Estimate& e) {
+
+}  // namespace
+
+void checkIdentifiable(const TouchProblem& problem, const std::string& where) {
+  checkStructure(problem, where);
+  Linearisation lin;
+  linearise(problem, problem.initial(), lin);
+  checkRank(problem, where, lin);
+}
+
+namespace {
+
+/// The diagnostics at the solution x from its linearisation `lin`.
+void fillDiagnostics(const TouchProblem& problem, const Eigen::Ref<const Eigen::VectorXd>& x,
+                     const Linearisation& lin, Estimate& e) {
   const int m = problem.residualCount();
   const int n = problem.parameterCount();
   const int ns = problem.structuralCount();
-  Eigen::VectorXd r;
-  Eigen::MatrixXd J;
-  problem.evaluate(x, r, &J);
-  const Eigen::VectorXd scale = columnScale(J);
-  const Eigen::MatrixXd Js = J * scale.asDiagonal();
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Js, Eigen::ComputeThinV);
-  const Eigen::VectorXd s = svd.singularValues();
+  const Eigen::VectorXd& r = lin.r;
+  const Eigen::VectorXd& scale = lin.scale;
+  const auto& svd = lin.svd;
+  const Eigen::VectorXd& s = svd.s;
   e.singular_values = s;
   e.equations = m;
   e.unknowns = n;
@@ -221,10 +259,10 @@ void diagnose(const TouchProblem& problem, const Eigen::VectorXd& x, Estimate& e
   for (Eigen::Index i = 0; i < s.size(); ++i) {
     inv_s2[i] = s[i] > 0 ? 1.0 / (s[i] * s[i]) : std::numeric_limits<double>::infinity();
   }
-  const Eigen::MatrixXd V = svd.matrixV();
-  const Eigen::MatrixXd full =
-      scale.asDiagonal() * (V * inv_s2.asDiagonal() * V.transpose()) * scale.asDiagonal();
-  e.covariance = full.topLeftCorner(ns, ns) * e.sigma2;
+  // Only the structural block: rows 0..ns of D V.
+  const Eigen::MatrixXd DV = scale.head(ns).asDiagonal() * svd.V.topRows(ns);
+  e.covariance.noalias() = DV * inv_s2.asDiagonal() * DV.transpose();
+  e.covariance *= e.sigma2;
   e.sigma = e.covariance.diagonal().cwiseSqrt();
   e.correlation = e.covariance;
   for (int i = 0; i < ns; ++i) {
@@ -244,7 +282,7 @@ void diagnose(const TouchProblem& problem, const Eigen::VectorXd& x, Estimate& e
   e.residuals_mm = problem.touchErrors(x);
   e.touch_ids.clear();
   for (const auto& t : problem.touches()) e.touch_ids.push_back(t.id);
-  const Chain chain = problem.chainAt(x);
+  const Chain& chain = problem.chainView(x);
   e.model = chain.model().name;
   e.lengths_mm.clear();
   for (int i = 0; i < chain.parameterCount(); ++i) {
@@ -255,10 +293,21 @@ void diagnose(const TouchProblem& problem, const Eigen::VectorXd& x, Estimate& e
   e.joint_scales = chain.jointScales();
 }
 
+}  // namespace
+
+void diagnose(const TouchProblem& problem, const Eigen::VectorXd& x, Estimate& e) {
+  Linearisation lin;
+  linearise(problem, x, lin);
+  fillDiagnostics(problem, x, lin, e);
+}
+
 Estimate solveTouchProblem(const TouchProblem& problem, const SolverPlugin& solver,
                            const std::string& solver_name, const nlohmann::json& options,
                            const std::string& where) {
-  checkIdentifiable(problem, where);
+  checkStructure(problem, where);
+  Linearisation lin;
+  linearise(problem, problem.initial(), lin);
+  checkRank(problem, where, lin);
   Eigen::VectorXd x = problem.initial();
   Estimate e;
   e.report = solver.solve(problem, options, where, x);
@@ -268,7 +317,13 @@ Estimate solveTouchProblem(const TouchProblem& problem, const SolverPlugin& solv
     e.report.termination += " (the solution is not finite)";
     x = problem.initial();
   }
-  diagnose(problem, x, e);
+  if (problem.isLinear()) {
+    // Residuals affine in x: the Jacobian (and its SVD) at the solution is the one at the start.
+    problem.evaluate(x, lin.r, nullptr);
+  } else {
+    linearise(problem, x, lin);
+  }
+  fillDiagnostics(problem, x, lin, e);
   return e;
 }
 

@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <nlohmann/json.hpp>
-#include <set>
 #include <sstream>
 
 #include "kincal/error.hpp"
@@ -69,15 +68,24 @@ std::vector<std::string> ModelDescription::problems() const {
   std::vector<std::string> problems;
   if (name.empty()) problems.push_back("/name: must not be empty");
   if (joints.empty()) problems.push_back("/joints: missing or empty (expected an array of DH rows)");
-  std::set<std::string> seen;
+  // Names seen so far (a few dozen at most: a linear search allocates nothing, unlike a set).
+  std::vector<const std::string*> seen;
+  seen.reserve(parameters.size() * 2);
+  auto firstTime = [&seen](const std::string& candidate) {
+    for (const std::string* other : seen) {
+      if (*other == candidate) return false;
+    }
+    seen.push_back(&candidate);
+    return true;
+  };
   for (std::size_t i = 0; i < parameters.size(); ++i) {
     const BodyParameter& p = parameters[i];
     // The JSON pointer is formatted only when there is a problem to report (this runs per Chain).
     auto at = [&] { return format("/parameters/%zu", i); };
     if (p.name.empty()) problems.push_back(at() + "/name: must not be empty");
-    if (!seen.insert(p.name).second) problems.push_back(at() + "/name: duplicate name \"" + p.name + "\"");
+    if (!firstTime(p.name)) problems.push_back(at() + "/name: duplicate name \"" + p.name + "\"");
     for (const auto& alias : p.aliases) {
-      if (!seen.insert(alias).second) problems.push_back(at() + "/aliases: duplicate name \"" + alias + "\"");
+      if (!firstTime(alias)) problems.push_back(at() + "/aliases: duplicate name \"" + alias + "\"");
     }
     if (!(std::isfinite(p.lower_mm) && std::isfinite(p.upper_mm) && std::isfinite(p.default_mm)) ||
         !(p.lower_mm <= p.default_mm && p.default_mm <= p.upper_mm)) {

@@ -1,6 +1,7 @@
 #include "kincal/problem.hpp"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -90,13 +91,13 @@ int Problem::addGroup(int size, bool robust) {
 void Problem::evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd& r,
                        Eigen::MatrixXd* J) const {
   const int n = parameterCount();
-  const Eigen::VectorXd xc = x;
+  const double* xp = x.data();  // Ref<const VectorXd> is contiguous: no copy
   r.resize(residualCount());
   if (J) J->resize(residualCount(), n);
   for (int g = 0; g < groupCount(); ++g) {
     const int size = groupSize(g);
-    work_J_.resize(size, n);
-    evaluateGroup(g, xc.data(), r.data() + groupOffset(g), J ? work_J_.data() : nullptr);
+    if (J && (work_J_.rows() != size || work_J_.cols() != n)) work_J_.resize(size, n);
+    evaluateGroup(g, xp, r.data() + groupOffset(g), J ? work_J_.data() : nullptr);
     if (J) J->middleRows(groupOffset(g), size) = work_J_;
   }
 }
@@ -159,6 +160,16 @@ TouchProblem::TouchProblem(const Chain& chain, std::vector<Touch> touches, const
   dof_ = chain.dof();
   std::vector<std::string> names;
   std::vector<double> x0, lo, hi;
+  {
+    const std::size_t guess = spec.free.size() + spec.joint_offsets.size() +
+                              spec.joint_scales.size() +
+                              (spec.errors_in_variables ? touches_.size() * static_cast<std::size_t>(dof_) : 0);
+    names.reserve(guess);
+    x0.reserve(guess);
+    lo.reserve(guess);
+    hi.reserve(guess);
+    weight_.reserve(touches_.size());
+  }
   for (std::size_t i = 0; i < spec.free.size(); ++i) {
     const int index = model.parameterIndex(spec.free[i]);
     if (index < 0) {
@@ -213,15 +224,17 @@ TouchProblem::TouchProblem(const Chain& chain, std::vector<Touch> touches, const
   // Touches: sizes and noise.
   for (std::size_t i = 0; i < touches_.size(); ++i) {
     const Touch& t = touches_[i];
-    const std::string at = format("%s: touch %s", where.c_str(), t.id.c_str());
+    // Formatted only when reporting a problem: this runs for every touch of every solve.
+    auto at = [&] { return format("%s: touch %s", where.c_str(), t.id.c_str()); };
     if (t.q.size() != dof_) {
       throw InputError(format("%s: wrong number of joint angles for %s; expected %d, got %d",
-                              at.c_str(), model.name.c_str(), dof_, static_cast<int>(t.q.size())));
+                              at().c_str(), model.name.c_str(), dof_,
+                              static_cast<int>(t.q.size())));
     }
-    chain.checkPosture(t.q, at);
-    if (!t.target_mm.allFinite()) throw InputError(at + ": the target is not finite");
+    if (!t.q.allFinite()) chain.checkPosture(t.q, at());
+    if (!t.target_mm.allFinite()) throw InputError(at() + ": the target is not finite");
     if (t.q_spread.size() != 0 && t.q_spread.size() != dof_) {
-      throw InputError(format("%s: q_spread: expected %d values, got %d", at.c_str(), dof_,
+      throw InputError(format("%s: q_spread: expected %d values, got %d", at().c_str(), dof_,
                               static_cast<int>(t.q_spread.size())));
     }
   }
@@ -264,8 +277,7 @@ TouchProblem::TouchProblem(const Chain& chain, std::vector<Touch> touches, const
 
   // Weights.
   noise_known_ = !touches_.empty();
-  Chain start = chain;
-  ChainData start_data(start);
+  // chain_ is still the start chain here (nothing has been applied to it).
   Eigen::Matrix3Xd jq(3, dof_);
   for (const Touch& t : touches_) {
     Eigen::Matrix3d W = Eigen::Matrix3d::Identity();
@@ -283,8 +295,8 @@ TouchProblem::TouchProblem(const Chain& chain, std::vector<Touch> touches, const
         any_q = any_q || sq[k] > 0;
       }
       if (sp > 0 || any_q) {
-        forwardKinematics(start, start_data, t.q);
-        jointJacobian(start, start_data, jq);
+        forwardKinematics(chain_, data_, t.q);
+        jointJacobian(chain_, data_, jq);
         Eigen::Matrix3d cov = sp * sp * Eigen::Matrix3d::Identity();
         for (int k = 0; k < dof_; ++k) cov += sq[k] * sq[k] * jq.col(k) * jq.col(k).transpose();
         // A floor of 1e-3 mm keeps the weight finite when the angle noise moves the end in < 3
@@ -342,9 +354,76 @@ TouchProblem::TouchProblem(const Chain& chain, std::vector<Touch> touches, const
   offset_values_ = chain.jointOffsets();
   scale_values_ = chain.jointScales();
   jrow_.resize(3, parameterCount());
+  applied_.resize(structural_);
+  cache_.assign(touches_.size(), TouchCache{});
+  lengths_only_ = offsets_.empty() && scales_.empty() && !spec.errors_in_variables;
+  const auto touch_count = static_cast<Eigen::Index>(touches_.size());
+  const auto frame_count = static_cast<std::size_t>(chain_.rowCount() + 1);
+  cache_frames_.assign(touches_.size() * frame_count, Affine34::Zero());
+  cache_trig_.setConstant(3 * dof_, touch_count, std::numeric_limits<double>::quiet_NaN());
+  cache_q_.setZero(dof_, touch_count);
+  cache_keys_.resize(structural_ + (spec.errors_in_variables ? dof_ : 0), touch_count);
+  cache_J_.resize(3 * touch_count, parameterCount());
+}
+
+void TouchProblem::forgetEvaluations() const {
+  for (auto& c : cache_) c.valid = c.has_jacobian = c.has_frames = false;
+  applied_valid_ = false;
+  data_touch_ = -1;
+  cache_trig_.setConstant(std::numeric_limits<double>::quiet_NaN());
+}
+
+const TouchProblem::TouchCache& TouchProblem::touchAt(int g, const double* x) const {
+  TouchCache& c = cache_[static_cast<std::size_t>(g)];
+  const Touch& t = touches_[static_cast<std::size_t>(g)];
+  const double* q = spec_.errors_in_variables ? x + structural_ + g * dof_ : t.q.data();
+  double* key = cache_keys_.col(g).data();
+  const bool hit = c.valid && std::equal(x, x + structural_, key) &&
+                   (!spec_.errors_in_variables || std::equal(q, q + dof_, key + structural_));
+  if (hit) return c;
+  apply(x);
+  const std::size_t frame_count = data_.base_T.size();
+  if (lengths_only_ && c.has_frames) {
+    // Only lengths changed since the frames were computed: their origins, not the trigonometry.
+    const std::span<Affine34> frames(cache_frames_.data() + static_cast<std::size_t>(g) * frame_count,
+                                     frame_count);
+    updatePositions(chain_, frames);
+    if (data_touch_ == g) data_touch_ = -1;
+    c.r.noalias() = weight_[static_cast<std::size_t>(g)] * (frames.back().col(3) - t.target_mm);
+  } else {
+    forwardAt(g, q);
+    c.r.noalias() = weight_[static_cast<std::size_t>(g)] * (data_.endPosition() - t.target_mm);
+    c.has_frames = true;
+  }
+  std::copy(x, x + structural_, key);
+  if (spec_.errors_in_variables) std::copy(q, q + dof_, key + structural_);
+  c.valid = true;
+  c.has_jacobian = false;
+  return c;
+}
+
+void TouchProblem::forwardAt(int g, const double* q) const {
+  // The touch's own sincos cache in, the forward kinematics, frames and cache out.
+  double* trig = cache_trig_.col(g).data();
+  std::copy(trig, trig + 3 * dof_, data_.trig_cache.data());
+  forwardKinematics(chain_, data_, Eigen::Map<const Eigen::VectorXd>(q, dof_));
+  data_touch_ = g;
+  std::copy(data_.trig_cache.data(), data_.trig_cache.data() + 3 * dof_, trig);
+  std::copy(data_.base_T.begin(), data_.base_T.end(),
+            cache_frames_.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(g) * data_.base_T.size()));
+  cache_q_.col(g) = data_.q;
+}
+
+void TouchProblem::loadFrames(int g) const {
+  if (data_touch_ == g) return;
+  const auto first = cache_frames_.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(g) * data_.base_T.size());
+  std::copy(first, first + static_cast<std::ptrdiff_t>(data_.base_T.size()), data_.base_T.begin());
+  data_.q = cache_q_.col(g);
+  data_touch_ = g;
 }
 
 void TouchProblem::apply(const double* x) const {
+  if (applied_valid_ && std::equal(x, x + structural_, applied_.data())) return;
   for (std::size_t i = 0; i < free_.size(); ++i) params_[free_[i]] = x[i];
   std::size_t at = free_.size();
   for (int k : offsets_) offset_values_[k] = x[at++];
@@ -352,41 +431,47 @@ void TouchProblem::apply(const double* x) const {
   chain_.setParameters(params_);
   chain_.setJointOffsets(offset_values_);
   chain_.setJointScales(scale_values_);
+  std::copy(x, x + structural_, applied_.data());
+  applied_valid_ = true;
 }
 
 void TouchProblem::evaluateGroup(int g, const double* x, double* r, double* J) const {
   const int n = parameterCount();
   if (g < touch_groups_) {
-    apply(x);
-    const Touch& t = touches_[static_cast<std::size_t>(g)];
-    const double* q = spec_.errors_in_variables ? x + structural_ + g * dof_ : t.q.data();
-    const Eigen::Map<const Eigen::VectorXd> qv(q, dof_);
-    forwardKinematics(chain_, data_, qv);
-    const Eigen::Matrix3d& W = weight_[static_cast<std::size_t>(g)];
+    const TouchCache& cached = touchAt(g, x);
     Eigen::Map<Eigen::Vector3d> rv(r);
-    rv.noalias() = W * (data_.endPosition() - t.target_mm);
+    rv = cached.r;
     if (!J) return;
-    jrow_.setZero();
-    if (!free_.empty()) parameterJacobian(chain_, data_, jp_);
-    const bool need_theta = !offsets_.empty() || !scales_.empty() || spec_.errors_in_variables;
-    if (need_theta) thetaJacobian(chain_, data_, jt_);
-    int col = 0;
-    for (int index : free_) jrow_.col(col++) = jp_.col(index);
-    for (int k : offsets_)
-      jrow_.col(col++) = chain_.isFrozen(k) ? Eigen::Vector3d::Zero() : Eigen::Vector3d(jt_.col(k));
-    for (int k : scales_) {
-      jrow_.col(col++) =
-          chain_.isFrozen(k) ? Eigen::Vector3d::Zero() : Eigen::Vector3d(jt_.col(k) * data_.q[k]);
-    }
-    if (spec_.errors_in_variables) {
-      for (int k = 0; k < dof_; ++k) {
-        jrow_.col(structural_ + g * dof_ + k) =
-            chain_.isFrozen(k) ? Eigen::Vector3d::Zero()
-                               : Eigen::Vector3d(jt_.col(k) * scale_values_[k]);
+    TouchCache& c = cache_[static_cast<std::size_t>(g)];
+    if (!c.has_jacobian) {
+      apply(x);  // the chain at x (a no-op when it is there already)
+      loadFrames(g);
+      jrow_.setZero();
+      if (!free_.empty()) parameterJacobian(chain_, data_, jp_);
+      const bool need_theta = !offsets_.empty() || !scales_.empty() || spec_.errors_in_variables;
+      if (need_theta) thetaJacobian(chain_, data_, jt_);
+      int col = 0;
+      for (int index : free_) jrow_.col(col++) = jp_.col(index);
+      for (int k : offsets_) {
+        jrow_.col(col++) =
+            chain_.isFrozen(k) ? Eigen::Vector3d::Zero() : Eigen::Vector3d(jt_.col(k));
       }
+      for (int k : scales_) {
+        jrow_.col(col++) = chain_.isFrozen(k) ? Eigen::Vector3d::Zero()
+                                              : Eigen::Vector3d(jt_.col(k) * data_.q[k]);
+      }
+      if (spec_.errors_in_variables) {
+        for (int k = 0; k < dof_; ++k) {
+          jrow_.col(structural_ + g * dof_ + k) =
+              chain_.isFrozen(k) ? Eigen::Vector3d::Zero()
+                                 : Eigen::Vector3d(jt_.col(k) * scale_values_[k]);
+        }
+      }
+      cache_J_.middleRows(3 * g, 3).noalias() = weight_[static_cast<std::size_t>(g)] * jrow_;
+      c.has_jacobian = true;
     }
-    Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>>(J, 3, n).noalias() =
-        W * jrow_;
+    Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>>(J, 3, n) =
+        cache_J_.middleRows(3 * g, 3);
     return;
   }
   g -= touch_groups_;
@@ -412,8 +497,11 @@ void TouchProblem::evaluateGroup(int g, const double* x, double* r, double* J) c
 }
 
 Chain TouchProblem::chainAt(const Eigen::Ref<const Eigen::VectorXd>& x) const {
-  const Eigen::VectorXd xc = x;
-  apply(xc.data());
+  return chainView(x);
+}
+
+const Chain& TouchProblem::chainView(const Eigen::Ref<const Eigen::VectorXd>& x) const {
+  apply(x.data());  // Ref<const VectorXd> is contiguous
   return chain_;
 }
 
@@ -424,13 +512,11 @@ Eigen::VectorXd TouchProblem::touchPosture(int i,
 }
 
 Eigen::MatrixXd TouchProblem::touchErrors(const Eigen::Ref<const Eigen::VectorXd>& x) const {
-  const Eigen::VectorXd xc = x;
-  apply(xc.data());
   Eigen::MatrixXd out(static_cast<Eigen::Index>(touches_.size()), 3);
   for (std::size_t i = 0; i < touches_.size(); ++i) {
-    forwardKinematics(chain_, data_, touchPosture(static_cast<int>(i), xc));
-    out.row(static_cast<Eigen::Index>(i)) =
-        (data_.endPosition() - touches_[i].target_mm).transpose();
+    touchAt(static_cast<int>(i), x.data());
+    const Affine34& end = cache_frames_[(i + 1) * data_.base_T.size() - 1];
+    out.row(static_cast<Eigen::Index>(i)) = (end.col(3) - touches_[i].target_mm).transpose();
   }
   return out;
 }
@@ -540,13 +626,15 @@ std::string OptionsReader::choice(const std::string& key, const std::string& fal
 }
 
 std::vector<std::string> OptionsReader::finish() {
-  std::string list;
-  for (const auto& k : known_) list += (list.empty() ? "" : ", ") + k;
-  if (list.empty()) list = "none (this solver takes no options)";
+  std::string list;  // built when the first unknown key needs it (this runs on every solve)
   for (const auto& item : options_->items()) {
     bool known = false;
     for (const auto& k : known_) known = known || k == item.key();
     if (!known) {
+      if (list.empty()) {
+        for (const auto& k : known_) list += (list.empty() ? "" : ", ") + k;
+        if (list.empty()) list = "none (this solver takes no options)";
+      }
       problems_.push_back(format("%s/%s: unknown option \"%s\"; known: %s", where_.c_str(),
                                  item.key().c_str(), item.key().c_str(), list.c_str()));
     }

@@ -264,13 +264,13 @@ namespace {
 
 Estimate identifyDirect(const ModelDescription& model, const std::vector<Touch>& touches,
                         const IdentifyOptions& options, const SolverPlugin& solver) {
-  const std::vector<Touch> used = selectTouches(touches, options.touches, "identify");
+  std::vector<Touch> used = selectTouches(touches, options.touches, "identify");
   Chain chain(model);
   chain.setParameters(initialValues(model, options.initial));
   const std::vector<std::string> free = options.free.empty() ? allParameters(model) : options.free;
   ProblemSpec spec = makeSpec(free, options.noise, options.loss);
   spec.priors = makePriors(model, free, options.prior);
-  const TouchProblem problem(chain, used, spec, "identify");
+  const TouchProblem problem(chain, std::move(used), spec, "identify");
   Estimate e = solveTouchProblem(problem, solver, "", options.solver_options, "identify");
   e.stage = "identify";
   return e;
@@ -561,7 +561,7 @@ Estimate calibrate(const ModelDescription& model, const std::vector<Touch>& touc
   spec.joint_offsets = options.joint_offsets;
   spec.joint_scales = options.joint_scales;
   spec.priors = makePriors(model, free, options.prior);
-  const TouchProblem problem(chain, used, spec, "calibrate");
+  const TouchProblem problem(chain, std::move(used), spec, "calibrate");
   Estimate e = solveTouchProblem(problem, solver, "", options.solver_options, "calibrate");
   e.stage = "calibrate";
   return e;

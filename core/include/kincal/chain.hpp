@@ -10,6 +10,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -28,7 +30,7 @@ class Chain {
   explicit Chain(ModelDescription model);
 
   /// The description this chain was built from.
-  const ModelDescription& model() const { return model_; }
+  const ModelDescription& model() const { return *model_; }
   /// Number of joints.
   int dof() const { return dof_; }
   /// Number of DH rows: dof, plus one for a fixed tool row.
@@ -76,6 +78,7 @@ class Chain {
   friend class ChainData;
   friend void forwardKinematics(const Chain&, class ChainData&, const Eigen::Ref<const Eigen::VectorXd>&);
   friend void parameterJacobian(const Chain&, const ChainData&, Eigen::Ref<Eigen::Matrix3Xd>);
+  friend void updatePositions(const Chain&, std::span<Affine34>);
   friend void thetaJacobian(const Chain&, const ChainData&, Eigen::Ref<Eigen::Matrix3Xd>);
   friend void jointJacobian(const Chain&, const ChainData&, Eigen::Ref<Eigen::Matrix3Xd>);
   friend void forwardKinematicsBatch(const Chain&, const Eigen::Ref<const Eigen::MatrixXd>&,
@@ -85,7 +88,8 @@ class Chain {
                                      Eigen::Ref<Eigen::VectorXd>);
   void updateLengths();
 
-  ModelDescription model_;
+  // Shared and immutable: copying a chain (every problem and stage does) copies no strings.
+  std::shared_ptr<const ModelDescription> model_;
   int dof_ = 0;
   int rows_ = 0;
   Eigen::VectorXd parameters_;
@@ -107,6 +111,10 @@ class ChainData {
   Eigen::VectorXd theta;
   /// The q actually used (frozen joints replaced by their frozen values), rad.
   Eigen::VectorXd q;
+  /// Forward kinematics' own cache, per joint: the theta of its last sincos call (NaN: none), its
+  /// sine and cosine. The next evaluation at the same theta reuses them (a touch problem varies
+  /// the lengths, not the postures), which gives the same bits.
+  Eigen::Matrix<double, 3, Eigen::Dynamic> trig_cache;
 
   /// End position (mm) of the last evaluation.
   Eigen::Vector3d endPosition() const { return base_T.back().col(3); }
@@ -117,6 +125,14 @@ class ChainData {
 /// Forward kinematics: fills `data.base_T` for posture `q` (rad, size dof; checked only by an
 /// assert — call `Chain::checkPosture` on untrusted input).
 void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<const Eigen::VectorXd>& q);
+
+/// The frame origins of `base_T` (rows + 1 frames, as in `ChainData::base_T`) for the chain's
+/// current lengths, keeping their rotations: for frames that `forwardKinematics` computed at a
+/// posture whose joint angles (theta) have not changed since, only the lengths. Gives the same bits
+/// as `forwardKinematics` at that posture, with the same operations in the same order, for a small
+/// part of its cost (no trigonometry, no rotation products). Why: a touch problem that frees only
+/// lengths evaluates the same postures again and again.
+void updatePositions(const Chain& chain, std::span<Affine34> base_T);
 
 /// Forward kinematics of many postures at once (a whole swing): the end position of every sample,
 /// with the same semantics as `forwardKinematics` (home, offsets, scales, frozen joints, tool row)

@@ -175,6 +175,15 @@ class KINCAL_API TouchProblem final : public Problem {
   const ProblemSpec& spec() const { return spec_; }
   /// The chain with x applied (body parameters, offsets, scales).
   Chain chainAt(const Eigen::Ref<const Eigen::VectorXd>& x) const;
+  /// The problem's own chain with x applied, without a copy: valid until the next evaluation of
+  /// this problem.
+  const Chain& chainView(const Eigen::Ref<const Eigen::VectorXd>& x) const;
+  /// Forgets the cached evaluations (see below), so that the next evaluation at any x computes the
+  /// forward kinematics again. Results never depend on it; benchmarks that solve the same problem
+  /// repeatedly call it to time a cold solve.
+  void forgetEvaluations() const;
+  /// The model the problem is built on.
+  const ModelDescription& model() const { return chain_.model(); }
   /// The joint angles of touch i at x (the unknowns in errors-in-variables, else the measured
   /// ones).
   Eigen::VectorXd touchPosture(int i, const Eigen::Ref<const Eigen::VectorXd>& x) const;
@@ -198,6 +207,32 @@ class KINCAL_API TouchProblem final : public Problem {
   mutable Eigen::Matrix3Xd jp_, jt_;
   mutable Eigen::VectorXd params_, offset_values_, scale_values_;
   mutable Eigen::Matrix<double, 3, Eigen::Dynamic> jrow_;
+  // Per touch: the frames, residual and Jacobian rows of the last evaluation and the values of x
+  // they belong to (the structural ones, then the touch's own angles in errors-in-variables).
+  // Solvers and diagnostics evaluate the same point more than once (a Jacobian after the
+  // residuals of an accepted step; the diagnostics at the solver's last point): those calls copy
+  // the cached values, bit for bit what a fresh evaluation gives.
+  struct TouchCache {
+    bool valid = false, has_jacobian = false;
+    bool has_frames = false;  // cache_frames_ holds this touch's frames of some earlier x
+    Eigen::Vector3d r = Eigen::Vector3d::Zero();
+  };
+  bool lengths_only_ = false;  // no offsets, scales or angle unknowns: the postures never change
+  const TouchCache& touchAt(int g, const double* x) const;
+  void loadFrames(int g) const;               // touch g's cached frames into data_
+  void forwardAt(int g, const double* q) const;  // full forward kinematics of touch g into data_ and its cache
+  mutable std::vector<TouchCache> cache_;
+  // One buffer each for all touches (few allocations, whatever the number of touches): the
+  // frames (rows + 1 per touch), the forward kinematics' sincos cache and the q it used.
+  mutable std::vector<Affine34> cache_frames_;
+  mutable Eigen::MatrixXd cache_trig_, cache_q_;
+  mutable Eigen::MatrixXd cache_keys_;  // column g: the x values touch g's cache belongs to
+  mutable Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> cache_J_;  // 3 rows per touch
+  mutable int data_touch_ = -1;  // the touch whose frames data_ holds (-1: none)
+  // The structural values last applied to chain_: the touch groups of one evaluation share them,
+  // so the chain's lengths are updated once per x, not once per touch.
+  mutable Eigen::VectorXd applied_;
+  mutable bool applied_valid_ = false;
 };
 
 }  // namespace kincal

@@ -9,6 +9,36 @@
 
 namespace {
 
+constexpr int kSmallRows = 64, kSmallCols = 16;
+using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kSmallRows, kSmallCols>;
+constexpr double kRankTolerance = 1e-12;  // relative, on the column-scaled Jacobian
+
+/// Two column-pivoted QR steps from x (the second against round-off; the residual is affine, so in
+/// exact arithmetic it is a no-op) with the Jacobian J and residual r at x; r holds the residual at
+/// the result. False (x unchanged, the termination set) when J is rank-deficient.
+template <typename Matrix>
+bool solveWith(const kincal::Problem& problem, const Eigen::MatrixXd& J, Eigen::VectorXd& r,
+               Eigen::VectorXd& x, kincal::SolveReport& report) {
+  // Column scaling keeps millimetres and radians comparable for the rank decision.
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, Matrix::MaxColsAtCompileTime, 1> scale(J.cols());
+  for (Eigen::Index c = 0; c < J.cols(); ++c) {
+    const double norm = J.col(c).norm();
+    scale[c] = norm > 0 ? 1.0 / norm : 1.0;
+  }
+  Eigen::ColPivHouseholderQR<Matrix> qr(Matrix(J * scale.asDiagonal()));
+  qr.setThreshold(kRankTolerance);
+  if (qr.rank() < J.cols()) {
+    report.termination = kincal::format("rank-deficient Jacobian: rank %d of %d",
+                                        static_cast<int>(qr.rank()), static_cast<int>(J.cols()));
+    return false;
+  }
+  x += scale.asDiagonal() * qr.solve(-r);
+  problem.evaluate(x, r, nullptr);
+  x += scale.asDiagonal() * qr.solve(-r);
+  problem.evaluate(x, r, nullptr);
+  return true;
+}
+
 class LinearQr final : public kincal::SolverPlugin {
  public:
   std::vector<std::string> validateOptions(const nlohmann::json& options,
@@ -21,7 +51,6 @@ class LinearQr final : public kincal::SolverPlugin {
   kincal::SolveReport solve(const kincal::Problem& problem, const nlohmann::json& options,
                             const std::string& where, Eigen::VectorXd& x) const override {
     checkOptions(options, where);
-    constexpr double rank_tolerance = 1e-12;  // relative, on the column-scaled Jacobian
     if (!problem.isLinear()) {
       throw kincal::InputError(
           where +
@@ -41,18 +70,13 @@ class LinearQr final : public kincal::SolverPlugin {
     Eigen::MatrixXd J;
     problem.evaluate(x, r, &J);
     report.initial_cost = 0.5 * r.squaredNorm();
-    // Column scaling keeps millimetres and radians comparable for the rank decision.
-    Eigen::VectorXd scale(J.cols());
-    for (Eigen::Index c = 0; c < J.cols(); ++c) {
-      const double norm = J.col(c).norm();
-      scale[c] = norm > 0 ? 1.0 / norm : 1.0;
-    }
-    Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(J * scale.asDiagonal());
-    qr.setThreshold(rank_tolerance);
-    if (qr.rank() < J.cols()) {
+    // The usual problem (a few touches, a few lengths) fits in stack storage: no allocation in
+    // the factorisation.
+    const bool small = J.rows() <= kSmallRows && J.cols() <= kSmallCols;
+    const bool full_rank = small ? solveWith<SmallMatrix>(problem, J, r, x, report)
+                                 : solveWith<Eigen::MatrixXd>(problem, J, r, x, report);
+    if (!full_rank) {
       report.converged = false;
-      report.termination = kincal::format("rank-deficient Jacobian: rank %d of %d",
-                                          static_cast<int>(qr.rank()), static_cast<int>(J.cols()));
       report.iterations = 0;
       report.evaluations = 1;
       report.final_cost = report.initial_cost;
@@ -60,13 +84,6 @@ class LinearQr final : public kincal::SolverPlugin {
       report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       return report;
     }
-    Eigen::VectorXd step = scale.asDiagonal() * qr.solve(-r);
-    x += step;
-    // One refinement step against round-off (the residual is affine, so this is exact arithmetic's
-    // no-op).
-    problem.evaluate(x, r, nullptr);
-    x += scale.asDiagonal() * qr.solve(-r);
-    problem.evaluate(x, r, nullptr);
     report.final_cost = 0.5 * r.squaredNorm();
     report.iterations = 1;
     report.evaluations = 3;
