@@ -170,7 +170,8 @@ TEST_CASE("options: unknown keys and out-of-range values are errors naming the k
   CHECK(problems[2] ==
         "/solver/options/max_iteration: unknown option \"max_iteration\"; known: max_iterations, "
         "function_tolerance, "
-        "gradient_tolerance, parameter_tolerance, strategy, loss, loss_scale");
+        "gradient_tolerance, parameter_tolerance, strategy, loss, loss_scale, "
+        "initial_trust_region_radius");
   CHECK(nm->validateOptions({{"algorithm", "LN_NELDERMEAD"},
                              {"xtol_rel", 1e-8},
                              {"ftol_rel", 1e-10},

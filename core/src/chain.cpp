@@ -20,6 +20,10 @@ Chain::Chain(ModelDescription model)
   model_->validate("model \"" + model_->name + "\"");
   dof_ = model_->dof();
   rows_ = dof_ + (model_->tool ? 1 : 0);
+  if (rows_ > kMaxRows) {
+    throw InputError(format("model \"%s\": %d DH rows; kincal's chains have at most %d",
+                            model_->name.c_str(), rows_, kMaxRows));
+  }
   const auto n = static_cast<Eigen::Index>(rows_);
   parameters_ = model_->defaults();
   d_.setZero(n);

@@ -11,6 +11,12 @@
 
 namespace kincal {
 
+namespace {
+// QR first only for matrices much taller than wide: for a few rows per column the rotations on
+// the m rows cost less than the factorisation (callgrind, 12 x 5 and 24 x 5).
+constexpr Eigen::Index kQrRatio = 3;
+}  // namespace
+
 void ThinSvd::compute(const Eigen::Ref<const Eigen::MatrixXd>& A) {
   const Eigen::Index m = A.rows(), n = A.cols();
   if (m < n) {
@@ -19,7 +25,7 @@ void ThinSvd::compute(const Eigen::Ref<const Eigen::MatrixXd>& A) {
   }
   // A = Q·R first, then the rotations on the n × n R (same singular values and V): each rotation
   // then touches n rows instead of m (dgejsv's preconditioning, without its pivoting).
-  if (m > n) {
+  if (m > kQrRatio * n) {
     qr_.compute(A);
     work_ = qr_.matrixQR().topRows(n).triangularView<Eigen::Upper>();
   } else {

@@ -90,7 +90,7 @@ for solver, tol in (("ceres_lm", 1e-6), ("linear_qr", 1e-6), ("nlopt_simplex", 1
 
 # Text output names every parameter with ± and the report.
 code, out, err = identify(six, "dh6")
-check(code == 0 and "upper_arm" in out and "±" in out and "condition" in out and "ceres_lm:" in out,
+check(code == 0 and "upper_arm" in out and "±" in out and "condition" in out and "linear_qr:" in out,
       f"text output: {code} {out} {err}")
 
 # --free: only those; the others stay at the model's defaults (so the fit is not exact).
@@ -99,12 +99,30 @@ doc = json.loads(out) if code == 0 else {}
 check(code == 0 and list(doc.get("params", {})) == ["upper_arm", "forearm"], f"--free: {code} {out} {err}")
 
 # Options: KEY=VALUE, JSON values; unknown keys and bad values exit 2 naming the key.
-code, out, err = identify(six, "dh6", "--option", "strategy=dogleg", "--option", "max_iterations=80", "--json")
+code, out, err = identify(six, "dh6", "--solver", "ceres_lm", "--option", "strategy=dogleg", "--option",
+                          "max_iterations=80", "--json")
 check(code == 0, f"--option: {code} {err}")
-code, out, err = identify(six, "dh6", "--option", "max_iteration=80")
+code, out, err = identify(six, "dh6", "--solver", "ceres_lm", "--option", "max_iteration=80")
 check(code == 2 and "--option/max_iteration: unknown option" in err, f"unknown option: {code} {err}")
 code, out, err = identify(six, "dh6", "--solver", "nlopt_simplex", "--option", "xtol_rel=-1")
 check(code == 2 and "--option/xtol_rel: expected a number in [0, 1], got -1" in err, f"bad value: {code} {err}")
+
+# The default solver, auto: linear_qr for this linear problem, exact; ceres_lm when the exact solution
+# leaves the parameter bounds (a club of 1500 mm, above dh6's 1300 mm: the bounded estimate sits on
+# the bound); options need an explicit solver.
+code, out, err = identify(six, "dh6", "--json")
+check(code == 0 and json.loads(out)["solver"] == "linear_qr", f"auto: {code} {out[:80]} {err}")
+if code == 0:
+    doc = json.loads(out)
+    check(max(abs(doc["params"][k]["value"] - v) for k, v in TRUTH.items()) < 1e-9, f"auto: {doc['params']}")
+long_club = write({"touches": touches("dh6", 6, 9, dict(TRUTH, club=1500.0))})
+code, out, err = identify(long_club, "dh6", "--json")
+check(code == 0 and json.loads(out)["solver"] == "ceres_lm", f"auto fallback: {code} {out[:80]} {err}")
+if code == 0:
+    check(abs(json.loads(out)["params"]["club"]["value"] - 1300.0) < 1e-6, f"auto fallback: {out[:300]}")
+code, out, err = identify(six, "dh6", "--option", "max_iterations=80")
+check(code == 2 and "--option needs an explicit --solver (auto picks linear_qr, which takes no options)" in err,
+      f"auto with options: {code} {err}")
 
 # Not converged: exit 3, and the report says so.
 code, out, err = identify(six, "dh6", "--solver", "nlopt_simplex", "--option", "maxeval=10", "--json")

@@ -25,6 +25,9 @@ using Affine34 = Eigen::Matrix<double, 3, 4>;
 /// A serial DH chain with current body-parameter values, joint offsets, scales and frozen joints.
 class Chain {
  public:
+  /// The most DH rows (joints plus a tool row) a chain can have.
+  static constexpr int kMaxRows = 64;
+
   /// Builds the chain with the description's default parameter values. Throws InputError when the
   /// description is inconsistent.
   explicit Chain(ModelDescription model);
@@ -93,7 +96,11 @@ class Chain {
   int dof_ = 0;
   int rows_ = 0;
   Eigen::VectorXd parameters_;
-  Eigen::VectorXd d_, a_, sin_alpha_, cos_alpha_, home_, cos_home_, sin_home_, offset_, scale_, frozen_q_;
+  // Per-row values in fixed-capacity storage: copying a chain (every problem does) allocates only
+  // the vectors the accessors hand out.
+  using RowValues = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxRows, 1>;
+  RowValues d_, a_, sin_alpha_, cos_alpha_, home_, cos_home_, sin_home_, frozen_q_;
+  Eigen::VectorXd offset_, scale_;
   Eigen::VectorXd q_min_, q_max_;
   std::vector<char> frozen_;
 };

@@ -150,8 +150,9 @@ int identifyCommand(const Args& args) {
       "touch file: {\"touches\": [{\"id\", \"target\" (mm), \"q\" (rad)}, ...]}")(
       "free", po::value<std::string>(),
       "body parameters to identify, comma-separated (default: all)")(
-      "solver", po::value<std::string>()->default_value("ceres_lm"),
-      "solver plugin (ceres_lm, nlopt_simplex, linear_qr)")(
+      "solver", po::value<std::string>()->default_value("auto"),
+      "solver plugin (ceres_lm, nlopt_simplex, linear_qr), or auto: linear_qr (the exact "
+      "one-step solution of this linear problem), ceres_lm when that leaves the parameter bounds")(
       "option", po::value<std::vector<std::string>>(),
       "solver option KEY=VALUE (VALUE as JSON, else a string; repeatable)")(
       "plugin-dir", po::value<std::vector<std::string>>(),
@@ -167,7 +168,8 @@ int identifyCommand(const Args& args) {
   if (!vm.count("model")) throw UsageError{"--model is required"};
   if (!vm.count("touches")) throw UsageError{"--touches is required"};
   const std::string model_name = vm["model"].as<std::string>();
-  const std::string solver_name = vm["solver"].as<std::string>();
+  std::string solver_name = vm["solver"].as<std::string>();
+  const bool automatic = solver_name == "auto";
 
   json options = json::object();
   if (vm.count("option")) {
@@ -190,7 +192,12 @@ int identifyCommand(const Args& args) {
   }
   const ModelDescription model =
       registry.createModel(model_name)->describe(json::object(), "--model " + model_name);
-  const auto solver = registry.createAs<SolverPlugin>(PluginKind::kSolver, solver_name);
+  if (automatic && !options.empty()) {
+    throw UsageError{"--option needs an explicit --solver (auto picks linear_qr, which takes no "
+                     "options)"};
+  }
+  if (automatic) solver_name = "linear_qr";
+  auto solver = registry.createAs<SolverPlugin>(PluginKind::kSolver, solver_name);
   solver->checkOptions(options, "--option");
 
   const std::vector<Touch> touches =
@@ -208,7 +215,13 @@ int identifyCommand(const Args& args) {
     }
   }
   o.solver_options = options;
-  const Estimate e = identify(model, touches, o, *solver);
+  Estimate e = identify(model, touches, o, *solver);
+  if (automatic && !e.report.converged) {
+    // The exact solution left the parameter bounds: the bounded minimiser instead.
+    solver_name = "ceres_lm";
+    solver = registry.createAs<SolverPlugin>(PluginKind::kSolver, solver_name);
+    e = identify(model, touches, o, *solver);
+  }
 
   if (vm.count("json")) {
     nlohmann::ordered_json out;

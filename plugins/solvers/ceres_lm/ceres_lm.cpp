@@ -104,6 +104,10 @@ struct Options {
   std::string strategy = "levenberg_marquardt";
   std::string loss;        // empty: the problem's
   double loss_scale = -1;  // < 0: the problem's
+  // < 0: 1e4 (Ceres' default) for a nonlinear problem, 1e12 for a linear one, whose Gauss–Newton
+  // step is the minimiser (an undamped first step then lands on it; with Ceres' default the damping
+  // costs two or three more iterations to converge to the same point).
+  double initial_trust_region_radius = -1;
 };
 
 Options readOptions(const nlohmann::json& json, const std::string& where,
@@ -120,6 +124,8 @@ Options readOptions(const nlohmann::json& json, const std::string& where,
   o.strategy = reader.choice("strategy", o.strategy, {"levenberg_marquardt", "dogleg"});
   o.loss = reader.choice("loss", "", {"none", "huber", "cauchy"});
   o.loss_scale = reader.number("loss_scale", -1.0, 0.0, 1e12, true);
+  o.initial_trust_region_radius =
+      reader.number("initial_trust_region_radius", -1.0, 0.0, 1e16, true);
   problems = reader.finish();
   return o;
 }
@@ -209,6 +215,9 @@ class CeresLm final : public kincal::SolverPlugin {
     options.function_tolerance = o.function_tolerance;
     options.gradient_tolerance = o.gradient_tolerance;
     options.parameter_tolerance = o.parameter_tolerance;
+    const bool linear = problem.isLinear() && loss.kind == kincal::LossKind::kNone;
+    options.initial_trust_region_radius =
+        o.initial_trust_region_radius > 0 ? o.initial_trust_region_radius : (linear ? 1e12 : 1e4);
     options.num_threads = 1;  // the Problem's workspace is not thread-safe
     options.logging_type = ceres::SILENT;
     options.minimizer_progress_to_stdout = false;
