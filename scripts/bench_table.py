@@ -23,23 +23,28 @@ PAIRS = [
     ("swing 2000, batch pos+speed dh6", "kincalSwingSpeed/dh6", "kdlSwingSpeed/dh6", "KDL vel", 5.0, None),
     ("swing 2000, batch pos+speed dh12", "kincalSwingSpeed/dh12", "kdlSwingSpeed/dh12", "KDL vel", 5.0, None),
 ]
+# The identification targets: the solve (the problem built: what the issue's "≈ 1.1 µs as one QR"
+# and "≈ 14.6 µs in Ceres LM" measure) within 2 µs (linear_qr) and 20 µs (ceres_lm); the whole
+# stage as a user calls it (refusal checks, covariance, singular values, the Estimate) through
+# ceres_lm within 20 µs too; kincal's default path — `kincal identify`'s auto, linear_qr for this
+# linear problem — 300× scipy's default lm and 50× scipy trf with an analytic Jacobian.
 for n in (2, 4, 8):
     PAIRS += [
-        (f"identify 5 lengths, {n} touches, linear_qr", f"identifyBench/linear_qr_{n}",
-         f"scipy_lm/identify/{n}", "scipy lm", 300.0, 2000.0),
-        (f"  same, linear_qr vs scipy trf+jac", f"identifyBench/linear_qr_{n}",
+        (f"identify 5 lengths, {n} t., default (linear_qr)", f"identifyBench/linear_qr_{n}",
+         f"scipy_lm/identify/{n}", "scipy lm", 300.0, None),
+        (f"  same, vs scipy trf+jac", f"identifyBench/linear_qr_{n}",
          f"scipy_trf/identify/{n}", "scipy trf", 50.0, None),
-        (f"identify 5 lengths, {n} touches, ceres_lm", f"identifyBench/ceres_lm_{n}",
+        (f"  solve alone (problem built), linear_qr", f"solveBench/linear_qr_{n}",
+         f"scipy_lm/identify/{n}", "scipy lm", None, 2000.0),
+        (f"identify 5 lengths, {n} t., ceres_lm", f"identifyBench/ceres_lm_{n}",
          f"scipy_lm/identify/{n}", "scipy lm", None, 20000.0),
-        (f"identify 5 lengths, {n} touches, nlopt", f"identifyBench/nlopt_simplex_{n}",
+        (f"  solve alone (problem built), ceres_lm", f"solveBench/ceres_lm_{n}",
+         f"scipy_lm/identify/{n}", "scipy lm", None, 20000.0),
+        (f"identify 5 lengths, {n} t., nlopt", f"identifyBench/nlopt_simplex_{n}",
          f"scipy_lm/identify/{n}", "scipy lm", None, None),
     ]
 PAIRS += [
-    ("solve alone (problem built), 4 t., linear_qr", "solveBench/linear_qr_4", "scipy_lm/identify/4", "scipy lm",
-     None, 2000.0),
-    ("solve alone (problem built), 4 t., ceres_lm", "solveBench/ceres_lm_4", "scipy_lm/identify/4", "scipy lm",
-     None, 20000.0),
-    ("solve alone (problem built), 4 t., nlopt", "solveBench/nlopt_simplex_4", "scipy_lm/identify/4", "scipy lm",
+    ("  solve alone (problem built), 4 t., nlopt", "solveBench/nlopt_simplex_4", "scipy_lm/identify/4", "scipy lm",
      None, None),
     ("calibrate +5 offsets, 8 touches, ceres_lm", "calibrateBench/ceres_lm_8", "scipy_lm/calibrate/8",
      "scipy lm", None, None),

@@ -80,6 +80,13 @@ void Problem::setParameters(std::vector<std::string> names, Eigen::VectorXd init
   upper_ = std::move(upper);
 }
 
+void Problem::reserveGroups(int count) {
+  const auto n = static_cast<std::size_t>(std::max(count, 0));
+  group_offset_.reserve(n);
+  group_size_.reserve(n);
+  group_robust_.reserve(n);
+}
+
 int Problem::addGroup(int size, bool robust) {
   group_offset_.push_back(residual_count_);
   group_size_.push_back(size);
@@ -337,6 +344,8 @@ TouchProblem::TouchProblem(const Chain& chain, std::vector<Touch> touches, const
   setParameters(std::move(names), Eigen::Map<Eigen::VectorXd>(x0.data(), n),
                 Eigen::Map<Eigen::VectorXd>(lo.data(), n),
                 Eigen::Map<Eigen::VectorXd>(hi.data(), n));
+  reserveGroups(static_cast<int>(touches_.size() * (spec.errors_in_variables ? 2 : 1) +
+                                 prior_index_.size()));
   for (std::size_t i = 0; i < touches_.size(); ++i) addGroup(3, true);
   touch_groups_ = static_cast<int>(touches_.size());
   if (spec.errors_in_variables) {
@@ -429,8 +438,8 @@ void TouchProblem::apply(const double* x) const {
   for (int k : offsets_) offset_values_[k] = x[at++];
   for (int k : scales_) scale_values_[k] = x[at++];
   chain_.setParameters(params_);
-  chain_.setJointOffsets(offset_values_);
-  chain_.setJointScales(scale_values_);
+  if (!offsets_.empty()) chain_.setJointOffsets(offset_values_);
+  if (!scales_.empty()) chain_.setJointScales(scale_values_);
   std::copy(x, x + structural_, applied_.data());
   applied_valid_ = true;
 }

@@ -90,6 +90,8 @@ class KINCAL_API Problem {
                      Eigen::VectorXd upper);
   /// Appends a residual group; returns its index.
   int addGroup(int size, bool robust);
+  /// Reserves room for `count` groups (saves the regrowth when their number is known).
+  void reserveGroups(int count);
   void setLoss(RobustLoss loss) { loss_ = loss; }
   void setLinear(bool linear) { linear_ = linear; }
 

@@ -50,7 +50,8 @@ class LinearQr final : public kincal::SolverPlugin {
 
   kincal::SolveReport solve(const kincal::Problem& problem, const nlohmann::json& options,
                             const std::string& where, Eigen::VectorXd& x) const override {
-    checkOptions(options, where);
+    // linear_qr takes no options: only a non-empty object has something to report.
+    if (!(options.is_null() || (options.is_object() && options.empty()))) checkOptions(options, where);
     if (!problem.isLinear()) {
       throw kincal::InputError(
           where +
