@@ -34,6 +34,7 @@ target_compile_options(kincal_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshad
 if(KINCAL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  add_compile_definitions(KINCAL_PIN_PLUGINS)  # plugins stay mapped: leak reports name them
 endif()
 
 # Every plugin lands in one folder of the build, which the registry scans first.

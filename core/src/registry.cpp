@@ -5,6 +5,9 @@
 #include <boost/dll/runtime_symbol_info.hpp>
 #include <cstdlib>
 #include <cstring>
+#ifdef KINCAL_PIN_PLUGINS
+#include <dlfcn.h>
+#endif
 #include <fstream>
 
 #include "kincal/error.hpp"
@@ -138,6 +141,12 @@ void PluginRegistry::load(const std::filesystem::path& file) {
   } catch (const std::exception& e) {
     throw PluginError(sharedLibraryError(file, e.what()));
   }
+#ifdef KINCAL_PIN_PLUGINS
+  // Sanitizer builds keep every plugin mapped until exit: LeakSanitizer then names the libraries
+  // of what it finds (Ceres' dependencies allocate in static initialisers and never free; see
+  // tests/lsan.supp) instead of "<unknown module>" frames of an unloaded library.
+  dlopen(file.c_str(), RTLD_LAZY | RTLD_NOLOAD | RTLD_NODELETE);
+#endif
   for (const char* alias : {"kincal_plugin_info", "kincal_plugin_create"}) {
     if (!lib->library.has(alias)) {
       throw PluginError(format("%s: not a kincal plugin: missing alias \"%s\" (hint: end one source file "
