@@ -5,10 +5,13 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "builtin_models.hpp"
 #include "kincal/chain.hpp"
 #include "kincal/error.hpp"
+#include "kincal/format.hpp"
 #include "kincal/mount_model.hpp"
 #include "test_support.hpp"
 
@@ -162,4 +165,215 @@ TEST_CASE("a joint no gyro sees is a clear error, as are bad mounts") {
   CHECK_THROWS_WITH_AS(MountSolver(chain, bad, "s03"),
                        "s03: gyro 1 (\"gy\"): axis is not a unit vector; expected norm 1, got 1.4142135623730951",
                        InputError);
+}
+
+// ---- MountSolver against the straightforward solve it replaces ---------------------------------
+
+namespace {
+
+/// The solve as it was before the workspace kernels: forward kinematics, the mount matrix, Eigen's
+/// ColPivHouseholderQR (threshold 1e-10) per sample, the same integration loop.
+struct ReferenceSolver {
+  const Chain& chain;
+  std::vector<GyroMount> mounts;
+  std::string where;
+  ChainData data{chain};
+  double rcond = -1;
+
+  Eigen::VectorXd solve(const Eigen::VectorXd& q, const Eigen::VectorXd& omega) {
+    forwardKinematics(chain, data, q);
+    Eigen::MatrixXd M(static_cast<Eigen::Index>(mounts.size()), chain.dof());
+    mountMatrix(chain, data, mounts, M);
+    Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(M);
+    qr.setThreshold(1e-10);
+    int need = 0;
+    for (int k = 0; k < chain.dof(); ++k) need += chain.isFrozen(k) ? 0 : 1;
+    const Eigen::Index k = std::min<Eigen::Index>(need, std::min(M.rows(), M.cols()));
+    const auto diag = qr.matrixQR().diagonal().head(k).cwiseAbs();
+    rcond = k > 0 && diag.maxCoeff() > 0 ? diag.minCoeff() / diag.maxCoeff() : 0.0;
+    if (qr.rank() < need) {
+      std::string posture;
+      for (Eigen::Index j = 0; j < data.q.size(); ++j) posture += format("%s%.6g", j ? ", " : "", data.q[j]);
+      throw InputError(format("%s: the gyros do not determine the joint rates; expected rank %d, got %d at q = [%s] "
+                              "(hint: every free joint needs a gyro on or beyond its link with an axis not "
+                              "perpendicular to it)",
+                              where.c_str(), need, static_cast<int>(qr.rank()), posture.c_str()));
+    }
+    Eigen::VectorXd dq = qr.solve(omega);
+    for (int j = 0; j < chain.dof(); ++j) {
+      if (chain.isFrozen(j)) dq[j] = 0.0;
+    }
+    return dq;
+  }
+
+  Eigen::MatrixXd integrate(const Eigen::VectorXd& t, const Eigen::MatrixXd& omega, const Eigen::VectorXd& q0,
+                            Eigen::VectorXd& rc) {
+    const Eigen::Index n = t.size();
+    Eigen::MatrixXd q(n, chain.dof());
+    rc.resize(n);
+    q.row(0) = q0.transpose();
+    Eigen::VectorXd qi = q0, rate_prev = solve(qi, omega.row(0).transpose()), pred, rate_pred;
+    rc[0] = rcond;
+    for (Eigen::Index i = 1; i < n; ++i) {
+      const double dt = t[i] - t[i - 1];
+      pred = qi + dt * rate_prev;
+      rate_pred = solve(pred, omega.row(i).transpose());
+      pred = qi + 0.5 * dt * (rate_prev + rate_pred);
+      rate_pred = solve(pred, omega.row(i).transpose());
+      qi += 0.5 * dt * (rate_prev + rate_pred);
+      rate_prev = solve(qi, omega.row(i).transpose());
+      rc[i] = rcond;
+      q.row(i) = qi.transpose();
+    }
+    return q;
+  }
+};
+
+/// Gyro rates of `mounts` for the motion q0 + m.q(t), 1 kHz over `seconds`.
+void simulateRates(const Chain& chain, const std::vector<GyroMount>& mounts, const Motion& m, const Eigen::VectorXd& q0,
+                   double seconds, Eigen::VectorXd& t, Eigen::MatrixXd& omega) {
+  const auto n = static_cast<Eigen::Index>(seconds * 1000.0) + 1;
+  t.resize(n);
+  omega.resize(n, static_cast<Eigen::Index>(mounts.size()));
+  MountSolver forward(chain, mounts, "forward");
+  for (Eigen::Index i = 0; i < n; ++i) {
+    t[i] = static_cast<double>(i) / 1000.0;
+    omega.row(i) = forward.forward(q0 + m.q(t[i]), m.dq(t[i])).transpose();
+  }
+}
+
+struct Agreement {
+  double angles = 0;  // max |q − q_ref| / max(1, max |q_ref|)
+  double rcond = 0;   // max |rcond − rcond_ref| / rcond_ref
+  double min_rcond = 0;
+  long shortcut = 0, qr = 0;  // solves by the block-triangular shortcut and by the QR
+};
+
+Agreement compareWithReference(const Chain& chain, const std::vector<GyroMount>& mounts, const Motion& m,
+                               const Eigen::VectorXd& q0, double seconds) {
+  Eigen::VectorXd t, rc, rc_ref;
+  Eigen::MatrixXd omega;
+  simulateRates(chain, mounts, m, q0, seconds, t, omega);
+  MountSolver solver(chain, mounts, "solve");
+  const Eigen::MatrixXd q = solver.integrate(t, omega, q0, &rc);
+  ReferenceSolver reference{chain, mounts, "solve"};
+  const Eigen::MatrixXd q_ref = reference.integrate(t, omega, q0, rc_ref);
+  Agreement a;
+  a.angles = (q - q_ref).cwiseAbs().maxCoeff() / std::max(1.0, q_ref.cwiseAbs().maxCoeff());
+  a.rcond = ((rc - rc_ref).array().abs() / rc_ref.array()).maxCoeff();
+  a.min_rcond = rc_ref.minCoeff();
+  a.shortcut = solver.shortcutSolves();
+  a.qr = solver.qrSolves();
+  CHECK(solver.lastRcond() == rc[rc.size() - 1]);
+  return a;
+}
+
+}  // namespace
+
+TEST_CASE("integrate agrees with the per-sample QR solve: angles to rounding, the same condition estimate") {
+  for (const std::string name : {"dh6", "dh4", "dh12", "dh11"}) {
+    CAPTURE(name);
+    const ModelDescription model = builtin::byName(name);
+    Chain chain(model);
+    Motion m = motion(chain.dof(), 0.3);
+    Eigen::VectorXd q0 = Eigen::Map<const Eigen::VectorXd>(model.start_posture.data(), chain.dof());
+    const Agreement a = compareWithReference(chain, model.gyros, m, q0, 1.5);
+    MESSAGE(name << ": angles " << a.angles << " relative, rcond " << a.rcond << " relative (min " << a.min_rcond
+                 << "); shortcut " << a.shortcut << ", QR " << a.qr);
+    CHECK(a.angles < 1e-12);
+    CHECK(a.rcond < 1e-8);
+    // Every shipped gyro set is block triangular by link: no solve needs the QR on this motion.
+    CHECK(a.shortcut == 3 * 1500 + 1);
+    CHECK(a.qr == 0);
+  }
+}
+
+TEST_CASE("near a singular posture the solves fall back to the QR, with the same result and estimate") {
+  // dh6 with shoulder flexion swept through 90°, where g2 and g3 see joints 2 and 3 in one plane.
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  Motion m = motion(6, 0.1);
+  m.phase.setZero();
+  m.A[2] = 1.25;  // shoulder flexion from 20° through 90° (at t ≈ 1.47 s)
+  m.w[2] = 1.0;
+  Eigen::VectorXd q0 = Eigen::Map<const Eigen::VectorXd>(model.start_posture.data(), 6);
+  const Agreement a = compareWithReference(chain, model.gyros, m, q0, 1.6);
+  MESSAGE("near-singular dh6: angles " << a.angles << ", rcond " << a.rcond << " (min " << a.min_rcond << "); shortcut "
+                                       << a.shortcut << ", QR " << a.qr);
+  CHECK(a.qr > 0);
+  CHECK(a.shortcut > 0);
+  CHECK(a.min_rcond < 0.02);  // the reader flags these samples ill_conditioned
+  CHECK(a.angles < 1e-10);
+  CHECK(a.rcond < 1e-6);
+}
+
+TEST_CASE("more gyros than joints and frozen joints: least squares and zero rates as before") {
+  const ModelDescription model = builtin::dh6();
+  Eigen::VectorXd q0 = Eigen::Map<const Eigen::VectorXd>(model.start_posture.data(), 6);
+  Motion m = motion(6, 0.3);
+  {
+    Chain chain(model);
+    std::vector<GyroMount> seven = model.gyros;
+    seven.push_back({"g7_forearm_x", 4, Eigen::Vector3d::UnitX()});
+    const Agreement a = compareWithReference(chain, seven, m, q0, 0.5);
+    CHECK(a.angles < 1e-12);
+    CHECK(a.rcond < 1e-8);
+    CHECK(a.qr == 3 * 500 + 1);  // not square: the QR every time
+  }
+  {
+    Chain chain(model);
+    chain.freezeJoint(5, 0.1);  // the club's roll, seen only by g5
+    std::vector<GyroMount> no_roll(model.gyros.begin(), model.gyros.begin() + 4);
+    no_roll.push_back(model.gyros[5]);
+    m.A[5] = 0.0;
+    const Agreement a = compareWithReference(chain, no_roll, m, q0, 0.5);
+    CHECK(a.angles < 1e-12);
+    CHECK(a.rcond < 1e-8);
+    CHECK(a.shortcut == 3 * 500 + 1);  // still block triangular (the general kernel)
+  }
+}
+
+TEST_CASE("solve and integrate refuse a rank-deficient mount matrix with the QR's message") {
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  std::vector<GyroMount> twice = model.gyros;
+  twice[5].axis = twice[4].axis;  // g6 along the club like g5: joint 5 unseen, at every posture
+  Eigen::VectorXd q0 = Eigen::Map<const Eigen::VectorXd>(model.start_posture.data(), 6);
+  ReferenceSolver reference{chain, twice, "s04: mount model of dh6"};
+  std::string expected;
+  try {
+    reference.solve(q0, Eigen::VectorXd::Zero(6));
+  } catch (const InputError& e) {
+    expected = e.what();
+  }
+  REQUIRE(expected.find("expected rank 6, got 5 at q = [0, 0, 0.349066, 0.261799, 0.349066, 0]") != std::string::npos);
+  MountSolver solver(chain, twice, "s04: mount model of dh6");
+  CHECK_THROWS_WITH_AS(solver.solve(q0, Eigen::VectorXd::Zero(6)), expected.c_str(), InputError);
+  const Eigen::VectorXd t = Eigen::VectorXd::LinSpaced(3, 0.0, 0.002);
+  CHECK_THROWS_WITH_AS(solver.integrate(t, Eigen::MatrixXd::Zero(3, 6), q0), expected.c_str(), InputError);
+}
+
+TEST_CASE("solve: the rates and the condition estimate of the QR at any posture") {
+  std::mt19937_64 rng(11);
+  for (const std::string name : {"dh6", "dh12"}) {
+    CAPTURE(name);
+    const ModelDescription model = builtin::byName(name);
+    Chain chain(model);
+    MountSolver solver(chain, model.gyros, "solve");
+    ReferenceSolver reference{chain, model.gyros, "solve"};
+    for (int trial = 0; trial < 50; ++trial) {
+      const Eigen::VectorXd q = trial == 0 ? Eigen::VectorXd::Zero(chain.dof()) : test::randomPosture(chain, rng);
+      const Eigen::VectorXd omega = Eigen::VectorXd::Random(static_cast<Eigen::Index>(model.gyros.size()));
+      Eigen::VectorXd expected;
+      try {
+        expected = reference.solve(q, omega);
+      } catch (const InputError&) {
+        CHECK_THROWS_AS(solver.solve(q, omega), InputError);
+        continue;
+      }
+      const Eigen::VectorXd dq = solver.solve(q, omega);
+      CHECK((dq - expected).norm() <= 1e-9 * std::max(1.0, expected.norm()));
+      CHECK(solver.lastRcond() == doctest::Approx(reference.rcond).epsilon(1e-9));
+    }
+  }
 }

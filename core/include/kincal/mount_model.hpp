@@ -13,6 +13,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -40,10 +41,24 @@ Eigen::VectorXd jointRatesFromGyros(const Chain& chain, const ChainData& data,
                                     const Eigen::Ref<const Eigen::VectorXd>& omega, const std::string& where);
 
 /// Reusable workspace of the per-sample solve (no allocation per sample after construction).
+///
+/// How it solves (docs/decisions.md, "MountSolver: block-triangular solves"): M comes from the link
+/// rotations alone, with forwardKinematics' operations and sine, so it has the same bits as
+/// `mountMatrix`. With the gyros grouped by link, M is block lower triangular when every group
+/// adds as many free joints as it has gyros; with 1×1 and 2×2 diagonal blocks (dh4, dh6, dh11,
+/// dh12) `integrate` solves it by block forward substitution, after a cheap bound has shown
+/// cond₂(M) ≤ 1e4 (so the QR would have found full rank, and the two agree to rounding), and
+/// computes the condition estimate of the column-pivoted QR without the QR, from the pivoted
+/// LDLᵀ of MᵀM (the same |R_kk|² in exact arithmetic, same pivot rule). Everything else —
+/// near-singular postures, more gyros than free joints, other mounts, and `solve` — takes the
+/// column-pivoted Householder QR (Eigen's ColPivHouseholderQR step for step, on a fixed
+/// workspace), with its rank check and message.
 class MountSolver {
  public:
   /// Checks that the mounts fit the chain (throws InputError naming `where`).
   MountSolver(const Chain& chain, std::vector<GyroMount> mounts, std::string where);
+  ~MountSolver();
+  MountSolver(MountSolver&&) noexcept;
   /// Joint rates (rad/s) from gyro rates `omega` (rad/s, one per mount) at posture `q` (rad).
   /// Throws InputError naming `where` and the posture when M(q) is rank deficient.
   const Eigen::VectorXd& solve(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& omega);
@@ -60,8 +75,13 @@ class MountSolver {
   /// column-pivoted QR over the free joints (1 = well conditioned; 0 = singular).
   double lastRcond() const { return rcond_; }
   const std::vector<GyroMount>& mounts() const { return mounts_; }
+  /// How many solves of the last `integrate` took the block-triangular shortcut, and how many the
+  /// QR (for tests and benchmarks).
+  long shortcutSolves() const { return shortcut_solves_; }
+  long qrSolves() const { return qr_solves_; }
 
  private:
+  struct Workspace;
   const Chain& chain_;
   ChainData data_;
   std::vector<GyroMount> mounts_;
@@ -69,6 +89,8 @@ class MountSolver {
   Eigen::MatrixXd M_;
   Eigen::VectorXd dq_, omega_;
   double rcond_ = -1.0;
+  long shortcut_solves_ = 0, qr_solves_ = 0;
+  std::unique_ptr<Workspace> ws_;
 };
 
 }  // namespace kincal

@@ -170,6 +170,7 @@ class GyroAdc final : public SensorPlugin {
       const LvmChannel& col = *columns.at(spec.name);
       const double full_scale = std::ldexp(1.0, spec.adc_bits);
       const double lsb_dps = spec.vref_V / full_scale * 1000.0 / spec.sensitivity_mV_per_dps;
+      const bool counts = spec.values == "counts";
       for (Eigen::Index i = 0; i < n; ++i) {
         const double value = col.values[static_cast<std::size_t>(i)];
         if (!std::isfinite(value)) {
@@ -179,12 +180,12 @@ class GyroAdc final : public SensorPlugin {
         }
         double volts = value;
         bool sat = false;
-        if (spec.values == "counts") {
+        if (counts) {
           volts = value * spec.vref_V / full_scale;
           sat = value <= 0.0 || value >= full_scale - 1.0;
         }
         const double r = spec.sign * (volts - spec.v_zero_V) / (spec.sensitivity_mV_per_dps / 1000.0);
-        if (spec.range_dps > 0 && std::abs(r) >= spec.range_dps - (spec.values == "counts" ? lsb_dps : 0.0)) sat = true;
+        if (spec.range_dps > 0 && std::abs(r) >= spec.range_dps - (counts ? lsb_dps : 0.0)) sat = true;
         rate_dps(i, static_cast<Eigen::Index>(g)) = r;
         if (sat) {
           saturated[static_cast<std::size_t>(i)] = 1;
@@ -226,14 +227,22 @@ class GyroAdc final : public SensorPlugin {
     std::vector<double> motion_dps(static_cast<std::size_t>(n), 0.0);  // max |smoothed rate − bias0|
     {
       const auto half = std::max<Eigen::Index>(0, static_cast<Eigen::Index>(std::llround(0.5 * st.smoothing_s * session.sample_rate_hz)));
-      Eigen::MatrixXd centred = rate_dps.rowwise() - bias0;
-      // Prefix sums for the moving average.
-      Eigen::MatrixXd cum = Eigen::MatrixXd::Zero(n + 1, static_cast<Eigen::Index>(ng));
-      for (Eigen::Index i = 0; i < n; ++i) cum.row(i + 1) = cum.row(i) + centred.row(i);
+      // Prefix sums for the moving average, channel by channel (contiguous columns).
+      Eigen::MatrixXd cum(n + 1, static_cast<Eigen::Index>(ng));
+      for (Eigen::Index g = 0; g < cum.cols(); ++g) {
+        const double* rate = rate_dps.col(g).data();
+        double* sum = cum.col(g).data();
+        const double centre = bias0[g];
+        sum[0] = 0.0;
+        for (Eigen::Index i = 0; i < n; ++i) sum[i + 1] = sum[i] + (rate[i] - centre);
+      }
       for (Eigen::Index i = 0; i < n; ++i) {
         const Eigen::Index a = std::max<Eigen::Index>(0, i - half), b = std::min<Eigen::Index>(n, i + half + 1);
-        const Eigen::RowVectorXd mean = (cum.row(b) - cum.row(a)) / static_cast<double>(b - a);
-        motion_dps[static_cast<std::size_t>(i)] = mean.cwiseAbs().maxCoeff();
+        double motion = 0.0;  // max over the channels of |mean of the centred rates over [a, b)|
+        for (Eigen::Index g = 0; g < cum.cols(); ++g) {
+          motion = std::max(motion, std::abs((cum(b, g) - cum(a, g)) / static_cast<double>(b - a)));
+        }
+        motion_dps[static_cast<std::size_t>(i)] = motion;
         still[static_cast<std::size_t>(i)] = motion_dps[static_cast<std::size_t>(i)] < st.threshold_dps && !saturated[static_cast<std::size_t>(i)];
       }
       Eigen::Index i = 0;
