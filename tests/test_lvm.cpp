@@ -3,6 +3,8 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <charconv>
+#include <random>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -1018,4 +1020,44 @@ TEST_CASE("a 60 s x 6-channel x 1 kHz recording") {
   CHECK(t.columns[0][59999] == 59.999);
   std::snprintf(cell, sizeof cell, "%.6f", std::sin(59999 * 0.01 + 5) * 6);
   CHECK(t.channels[5].values[59999] == std::strtod(cell, nullptr));
+}
+
+TEST_CASE("numbers: the plain-decimal fast path gives from_chars' bits") {
+  // 200 000 cells of every shape the fast path takes (integers, signs, up to 19 digits, up to 22
+  // decimals) and some it hands on (exponents, long mantissas), each against std::from_chars.
+  std::mt19937_64 rng(99);
+  std::vector<std::string> cells;
+  for (int i = 0; i < 200000; ++i) {
+    const int digits = 1 + static_cast<int>(rng() % 23);
+    const int mode = static_cast<int>(rng() % 4);
+    // A decimal point between two digits (modes 1–3), an exponent (mode 3).
+    const int point = mode >= 1 && digits >= 2 ? 1 + static_cast<int>(rng() % static_cast<unsigned>(digits - 1)) : -1;
+    std::string cell;
+    if (rng() % 3 == 0) cell.push_back('-');
+    for (int d = 0; d < digits; ++d) {
+      if (d == point) cell.push_back('.');
+      cell.push_back(static_cast<char>('0' + rng() % 10));
+    }
+    if (mode == 3) {
+      cell.push_back('e');
+      cell.append(std::to_string(static_cast<int>(rng() % 40) - 20));
+    }
+    cells.push_back(cell);
+  }
+  std::string text;
+  for (std::size_t i = 0; i < cells.size(); i += 2) text += cells[i] + "\t" + cells[i + 1] + "\n";
+  const LvmTable t = parse(text);
+  REQUIRE(t.channels.size() == 2);
+  REQUIRE(t.channels[0].values.size() == cells.size() / 2);
+  int mismatches = 0;
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    double expected = 0.0;
+    const std::string& c = cells[i];
+    std::from_chars(c.data(), c.data() + c.size(), expected);
+    const double got = t.channels[i % 2].values[i / 2];
+    if (!(got == expected) && !(std::isnan(got) && std::isnan(expected))) {
+      if (++mismatches < 5) MESSAGE(c << ": " << got << " vs from_chars " << expected);
+    }
+  }
+  CHECK(mismatches == 0);
 }

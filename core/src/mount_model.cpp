@@ -10,6 +10,7 @@
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "sincos.hpp"
 
 namespace kincal {
 
@@ -250,60 +251,10 @@ void solveMatrix(PivotedQr& qr, const Chain& chain, int need, const double* M, c
   }
 }
 
-// ---- sine and cosine ---------------------------------------------------------------------------
-// forwardKinematics' own sine and cosine (core/src/chain.cpp, where the reasoning is), copied so
-// that the rotations below have the same bits as its frames: fdlibm's kernels after a Cody–Waite
-// reduction, ≤ 2 ulp, glibc beyond 1e5 rad. Keep the two in step.
-
-constexpr double kTwoOverPi = 0x1.45f306dc9c883p-1;
-constexpr double kPio2Hi = 0x1.921fb544p+0;
-constexpr double kPio2Mid = 0x1.0b4611a6p-34;
-constexpr double kPio2Lo = 0x1.3198a2e037073p-69;
-constexpr double kRoundMagic = 0x1.8p52;
-constexpr double kSinCosLimit = 1.0e5;
-constexpr double kS1 = -1.66666666666666324348e-01, kS2 = 8.33333333332248946124e-03,
-                 kS3 = -1.98412698298579493134e-04, kS4 = 2.75573137070700676789e-06,
-                 kS5 = -2.50507602534068634195e-08, kS6 = 1.58969099521155010221e-10;
-constexpr double kC1 = 4.16666666666666019037e-02, kC2 = -1.38888888888741095749e-03,
-                 kC3 = 2.48015872894767294178e-05, kC4 = -2.75573143513906633035e-07,
-                 kC5 = 2.08757232129817482790e-09, kC6 = -1.13596475577881948265e-11;
-
-inline std::uint64_t bitsOf(double v) {
-  std::uint64_t u;
-  std::memcpy(&u, &v, sizeof u);
-  return u;
-}
-inline double fromBits(std::uint64_t u) {
-  double v;
-  std::memcpy(&v, &u, sizeof v);
-  return v;
-}
-
-/// sin and cos of x for |x| < kSinCosLimit (≤ 2 ulp); branch-free, so a loop over joints
-/// vectorises.
-inline void sinCosReduced(double x, double& s_out, double& c_out) {
-  const double shifted = x * kTwoOverPi + kRoundMagic;
-  const std::uint64_t quadrant = bitsOf(shifted);
-  const double n = shifted - kRoundMagic;
-  const double t = x - n * kPio2Hi;
-  const double w_mid = n * kPio2Mid;
-  const double r = t - (w_mid + n * kPio2Lo);
-  const double r_tail = ((t - r) - w_mid) - n * kPio2Lo;
-  const double z = r * r;
-  const double v = z * r;
-  const double sr = kS2 + z * (kS3 + z * (kS4 + z * (kS5 + z * kS6)));
-  const double sin_r = r - ((z * (0.5 * r_tail - v * sr) - r_tail) - v * kS1);
-  const double cr = z * (kC1 + z * (kC2 + z * (kC3 + z * (kC4 + z * (kC5 + z * kC6)))));
-  const double hz = 0.5 * z;
-  const double w = 1.0 - hz;
-  const double cos_r = w + (((1.0 - w) - hz) + (z * cr - r * r_tail));
-  const std::uint64_t swap = 0 - (quadrant & 1u);
-  const std::uint64_t sin_sign = (quadrant & 2u) << 62;
-  const std::uint64_t cos_sign = ((quadrant + 1u) & 2u) << 62;
-  const std::uint64_t bs = bitsOf(sin_r), bc = bitsOf(cos_r);
-  s_out = fromBits(((bs & ~swap) | (bc & swap)) ^ sin_sign);
-  c_out = fromBits(((bc & ~swap) | (bs & swap)) ^ cos_sign);
-}
+// forwardKinematics' own sine and cosine (core/src/sincos.hpp): the rotations below have the same
+// bits as its frames.
+using detail::sinCosReduced;
+using detail::kSinCosLimit;
 
 /// cond₂ bound below which the block-triangular shortcut is taken: the QR would find full rank
 /// (its threshold is 1e-10 relative), and the two solves agree to ~1e4 ulp at worst.
