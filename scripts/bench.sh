@@ -7,10 +7,10 @@ here=$(cd "$(dirname "$0")" && pwd)
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 export KINCAL_PLUGIN_PATH=  # only the build's own plugins
-"$build/bench/bench_kinematics" --benchmark_repetitions=5 --benchmark_report_aggregates_only=true \
+"$build/bench/bench_kinematics" --benchmark_repetitions=5 --benchmark_enable_random_interleaving=true --benchmark_report_aggregates_only=true \
   --benchmark_format=json --benchmark_out="$out/kinematics.json" --benchmark_out_format=json >/dev/null
 # The identification problems are written by bench_identify and solved again by scipy, in this run.
-KINCAL_BENCH_PROBLEMS="$out/problems.json" "$build/bench/bench_identify" --benchmark_repetitions=3 \
+KINCAL_BENCH_PROBLEMS="$out/problems.json" "$build/bench/bench_identify" --benchmark_repetitions=3 --benchmark_enable_random_interleaving=true \
   --benchmark_min_time=0.2 --benchmark_report_aggregates_only=true \
   --benchmark_format=json --benchmark_out="$out/identify.json" --benchmark_out_format=json >/dev/null
 /usr/bin/python3 "$here/../bench/reference/identify_scipy.py" "$out/problems.json" "$out/scipy.json"

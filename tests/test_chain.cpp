@@ -303,6 +303,7 @@ TEST_CASE("forward kinematics' sincos cache and updatePositions give the bits of
     CAPTURE(model.name);
     Chain chain(model);
     ChainData reused(chain);
+    reused.reuse_trig = true;
     for (int trial = 0; trial < 200; ++trial) {
       const Eigen::VectorXd q = test::randomPosture(chain, rng);
       // The same posture twice in the reused workspace (the second reuses the sines and cosines),

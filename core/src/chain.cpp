@@ -182,6 +182,7 @@ void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<con
   double* data_q = data.q.data();
   double* data_theta = data.theta.data();
   double* trig = data.trig_cache.data();  // per joint: theta, sin, cos
+  const bool reuse_trig = data.reuse_trig;
   const int dof = chain.dof_;
   double sin_theta[kRowBlock], cos_theta[kRowBlock];
   for (int k0 = 0; k0 < chain.rows_; k0 += kRowBlock) {
@@ -199,17 +200,21 @@ void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<con
         const double delta = offset[k] + scale[k] * qk;
         const double theta = home[k] + delta;
         if (delta != 0.0) {
-          // The same angle as last time (a touch problem varies the lengths, not the postures):
-          // the sine and cosine computed then, the same bits.
-          double* cached = trig + 3 * k;
-          if (theta == cached[0]) {
-            s = cached[1];
-            c = cached[2];
-          } else {
+          if (!reuse_trig) {
             sinCos(theta, s, c);
-            cached[0] = theta;
-            cached[1] = s;
-            cached[2] = c;
+          } else {
+            // The same angle as last time (a touch problem varies the lengths, not the postures):
+            // the sine and cosine computed then, the same bits.
+            double* cached = trig + 3 * k;
+            if (theta == cached[0]) {
+              s = cached[1];
+              c = cached[2];
+            } else {
+              sinCos(theta, s, c);
+              cached[0] = theta;
+              cached[1] = s;
+              cached[2] = c;
+            }
           }
         }
         data_theta[k] = theta;

@@ -364,6 +364,7 @@ TouchProblem::TouchProblem(const Chain& chain, std::vector<Touch> touches, const
   scale_values_ = chain.jointScales();
   jrow_.resize(3, parameterCount());
   applied_.resize(structural_);
+  data_.reuse_trig = true;  // each touch's sincos cache is swapped in around its evaluation
   cache_.assign(touches_.size(), TouchCache{});
   lengths_only_ = offsets_.empty() && scales_.empty() && !spec.errors_in_variables;
   const auto touch_count = static_cast<Eigen::Index>(touches_.size());

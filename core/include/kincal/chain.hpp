@@ -118,9 +118,11 @@ class ChainData {
   Eigen::VectorXd theta;
   /// The q actually used (frozen joints replaced by their frozen values), rad.
   Eigen::VectorXd q;
-  /// Forward kinematics' own cache, per joint: the theta of its last sincos call (NaN: none), its
-  /// sine and cosine. The next evaluation at the same theta reuses them (a touch problem varies
-  /// the lengths, not the postures), which gives the same bits.
+  /// When set, forward kinematics keeps, per joint, the theta of its last sincos call (NaN: none)
+  /// and its sine and cosine in `trig_cache`, and the next evaluation at the same theta reuses them
+  /// (the same bits). For workspaces that see the same postures again (a touch problem varies the
+  /// lengths, not the postures); off by default, where the check would only cost.
+  bool reuse_trig = false;
   Eigen::Matrix<double, 3, Eigen::Dynamic> trig_cache;
 
   /// End position (mm) of the last evaluation.

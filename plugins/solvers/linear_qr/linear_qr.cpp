@@ -25,16 +25,21 @@ bool solveWith(const kincal::Problem& problem, const Eigen::MatrixXd& J, Eigen::
     const double norm = J.col(c).norm();
     scale[c] = norm > 0 ? 1.0 / norm : 1.0;
   }
-  Eigen::ColPivHouseholderQR<Matrix> qr(Matrix(J * scale.asDiagonal()));
+  Eigen::ColPivHouseholderQR<Matrix> qr(J * scale.asDiagonal());
   qr.setThreshold(kRankTolerance);
   if (qr.rank() < J.cols()) {
     report.termination = kincal::format("rank-deficient Jacobian: rank %d of %d",
                                         static_cast<int>(qr.rank()), static_cast<int>(J.cols()));
     return false;
   }
-  x += scale.asDiagonal() * qr.solve(-r);
+  // Right-hand sides and steps in the same (stack) storage class as the factorisation.
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, Matrix::MaxRowsAtCompileTime, 1> rhs = -r;
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, Matrix::MaxColsAtCompileTime, 1> step = qr.solve(rhs);
+  x += scale.asDiagonal() * step;
   problem.evaluate(x, r, nullptr);
-  x += scale.asDiagonal() * qr.solve(-r);
+  rhs = -r;
+  step = qr.solve(rhs);
+  x += scale.asDiagonal() * step;
   problem.evaluate(x, r, nullptr);
   return true;
 }
