@@ -12,6 +12,7 @@
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "dh_step.hpp"
 #include "sincos.hpp"
 
 namespace kincal {
@@ -163,10 +164,11 @@ constexpr int kRowBlock = 16;
 void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<const Eigen::VectorXd>& q) {
   assert(q.size() == chain.dof_);
   assert(static_cast<int>(data.base_T.size()) == chain.rows_ + 1);
-  // The previous frame lives in registers: columns x = (x0, x1, x2), y, z and the origin p.
+  // The previous frame lives in registers (its axes f and origin p; core/src/dh_step.hpp).
   // base_T_k = base_T_{k-1}·A_k with x_k = c·x + s·y, u = c·y − s·x, y_k = ca·u + sa·z,
   // z_k = ca·z − sa·u, p_k = p + d·z + a·x_k: 3×4 affine, no 4×4 product, no allocation.
-  double x0 = 1, x1 = 0, x2 = 0, y0 = 0, y1 = 1, y2 = 0, z0 = 0, z1 = 0, z2 = 1, p0 = 0, p1 = 0, p2 = 0;
+  detail::Axes f;
+  double p[3] = {0.0, 0.0, 0.0};
   const double* home = chain.home_.data();
   const double* cos_home = chain.cos_home_.data();
   const double* sin_home = chain.sin_home_.data();
@@ -223,41 +225,13 @@ void forwardKinematics(const Chain& chain, ChainData& data, const Eigen::Ref<con
       cos_theta[k - k0] = c;
     }
     for (int k = k0; k < k1; ++k) {
-      const double c = cos_theta[k - k0];
-      const double s = sin_theta[k - k0];
-      const double ca = cos_alpha[k];
-      const double sa = sin_alpha[k];
-      const double dk = d[k], ak = a[k];
-      const double pz0 = z0, pz1 = z1, pz2 = z2;  // z_{k-1}, which d_k runs along
-      const double nx0 = c * x0 + s * y0, nx1 = c * x1 + s * y1, nx2 = c * x2 + s * y2;
-      const double u0 = c * y0 - s * x0, u1 = c * y1 - s * x1, u2 = c * y2 - s * x2;
-      // DH tables are mostly right angles and zero lengths: alpha = 0 and alpha = ±pi/2 (whose
-      // sine and cosine are exact 0 and ±1) and d = 0 or a = 0 take the short forms, which give
-      // the general form's values up to the sign of a zero. The branches follow the table, the
-      // same on every call, so they predict.
-      if (sa == 0.0 && ca == 1.0) {
-        y0 = u0, y1 = u1, y2 = u2;
-      } else if (ca == 0.0) {
-        y0 = sa * z0, y1 = sa * z1, y2 = sa * z2;
-        z0 = -sa * u0, z1 = -sa * u1, z2 = -sa * u2;
-      } else {
-        y0 = ca * u0 + sa * z0, y1 = ca * u1 + sa * z1, y2 = ca * u2 + sa * z2;
-        const double nz0 = ca * z0 - sa * u0, nz1 = ca * z1 - sa * u1, nz2 = ca * z2 - sa * u2;
-        z0 = nz0, z1 = nz1, z2 = nz2;
-      }
-      if (dk != 0.0 && ak != 0.0) {
-        p0 += dk * pz0 + ak * nx0;
-        p1 += dk * pz1 + ak * nx1;
-        p2 += dk * pz2 + ak * nx2;
-      } else if (ak != 0.0) {
-        p0 += ak * nx0, p1 += ak * nx1, p2 += ak * nx2;
-      } else if (dk != 0.0) {
-        p0 += dk * pz0, p1 += dk * pz1, p2 += dk * pz2;
-      }
-      x0 = nx0, x1 = nx1, x2 = nx2;
+      const double pz[3] = {f.z0, f.z1, f.z2};  // z_{k-1}, which d_k runs along
+      detail::rotateStep(cos_theta[k - k0], sin_theta[k - k0], cos_alpha[k], sin_alpha[k], f);
+      const double nx[3] = {f.x0, f.x1, f.x2};
+      detail::translateStep(d[k], a[k], pz, nx, p);
       double* T = data.base_T[static_cast<std::size_t>(k) + 1].data();  // column-major 3×4
-      T[0] = x0, T[1] = x1, T[2] = x2, T[3] = y0, T[4] = y1, T[5] = y2;
-      T[6] = z0, T[7] = z1, T[8] = z2, T[9] = p0, T[10] = p1, T[11] = p2;
+      T[0] = f.x0, T[1] = f.x1, T[2] = f.x2, T[3] = f.y0, T[4] = f.y1, T[5] = f.y2;
+      T[6] = f.z0, T[7] = f.z1, T[8] = f.z2, T[9] = p[0], T[10] = p[1], T[11] = p[2];
     }
   }
 }
@@ -266,24 +240,12 @@ void updatePositions(const Chain& chain, std::span<Affine34> base_T) {
   assert(static_cast<int>(base_T.size()) == chain.rows_ + 1);
   const double* d = chain.d_.data();
   const double* a = chain.a_.data();
-  double p0 = 0, p1 = 0, p2 = 0;
+  double p[3] = {0.0, 0.0, 0.0};
   for (int k = 0; k < chain.rows_; ++k) {
-    const double* P = base_T[static_cast<std::size_t>(k)].data();  // frame k-1: its z
-    double* T = base_T[static_cast<std::size_t>(k) + 1].data();     // frame k: its x, then p
-    const double pz0 = P[6], pz1 = P[7], pz2 = P[8];
-    const double nx0 = T[0], nx1 = T[1], nx2 = T[2];
-    const double dk = d[k], ak = a[k];
-    // forwardKinematics' position update, term for term.
-    if (dk != 0.0 && ak != 0.0) {
-      p0 += dk * pz0 + ak * nx0;
-      p1 += dk * pz1 + ak * nx1;
-      p2 += dk * pz2 + ak * nx2;
-    } else if (ak != 0.0) {
-      p0 += ak * nx0, p1 += ak * nx1, p2 += ak * nx2;
-    } else if (dk != 0.0) {
-      p0 += dk * pz0, p1 += dk * pz1, p2 += dk * pz2;
-    }
-    T[9] = p0, T[10] = p1, T[11] = p2;
+    const double* P = base_T[static_cast<std::size_t>(k)].data();  // frame k-1: its z at P + 6
+    double* T = base_T[static_cast<std::size_t>(k) + 1].data();     // frame k: its x at T, p at T + 9
+    detail::translateStep(d[k], a[k], P + 6, T, p);  // forwardKinematics' position step
+    T[9] = p[0], T[10] = p[1], T[11] = p[2];
   }
 }
 

@@ -10,6 +10,7 @@
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "dh_step.hpp"
 #include "sincos.hpp"
 
 namespace kincal {
@@ -415,28 +416,15 @@ void rotations(const double* q, W& w) {
       ::sincos(theta[k], &sn[k], &cs[k]);
     }
   }
-  double x0 = 1, x1 = 0, x2 = 0, y0 = 0, y1 = 1, y2 = 0, z0 = 0, z1 = 0, z2 = 1;
+  detail::Axes f;
   double* rot = w.rot.data();
   const double* cos_alpha = w.cos_alpha.data();
   const double* sin_alpha = w.sin_alpha.data();
   auto step = [&](int k) {
-    const double c = cs[k], s = sn[k];
-    const double ca = cos_alpha[k], sa = sin_alpha[k];
-    const double nx0 = c * x0 + s * y0, nx1 = c * x1 + s * y1, nx2 = c * x2 + s * y2;
-    const double u0 = c * y0 - s * x0, u1 = c * y1 - s * x1, u2 = c * y2 - s * x2;
-    if (sa == 0.0 && ca == 1.0) {
-      y0 = u0, y1 = u1, y2 = u2;
-    } else if (ca == 0.0) {
-      y0 = sa * z0, y1 = sa * z1, y2 = sa * z2;
-      z0 = -sa * u0, z1 = -sa * u1, z2 = -sa * u2;
-    } else {
-      y0 = ca * u0 + sa * z0, y1 = ca * u1 + sa * z1, y2 = ca * u2 + sa * z2;
-      const double nz0 = ca * z0 - sa * u0, nz1 = ca * z1 - sa * u1, nz2 = ca * z2 - sa * u2;
-      z0 = nz0, z1 = nz1, z2 = nz2;
-    }
-    x0 = nx0, x1 = nx1, x2 = nx2;
+    detail::rotateStep(cs[k], sn[k], cos_alpha[k], sin_alpha[k], f);  // forwardKinematics' step
     double* R = rot + 9 * (k + 1);
-    R[0] = x0, R[1] = x1, R[2] = x2, R[3] = y0, R[4] = y1, R[5] = y2, R[6] = z0, R[7] = z1, R[8] = z2;
+    R[0] = f.x0, R[1] = f.x1, R[2] = f.x2, R[3] = f.y0, R[4] = f.y1, R[5] = f.y2;
+    R[6] = f.z0, R[7] = f.z1, R[8] = f.z2;
   };
   if constexpr (K > 0) {
 #pragma GCC unroll 16
