@@ -50,3 +50,7 @@ kincal_add_test(test_lvm SOURCES test_lvm.cpp)
 add_test(NAME test_install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${CMAKE_SOURCE_DIR}
          ${CMAKE_BINARY_DIR})
 set_tests_properties(test_install PROPERTIES ENVIRONMENT "KINCAL_PLUGIN_PATH=" RUN_SERIAL ON)
+
+# The bad-input suite: one row per case in tests/cli/bad_input/cases_*.py.
+add_test(NAME test_bad_input COMMAND ${KINCAL_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_bad_input.py
+         $<TARGET_FILE:kincal_cli> ${CMAKE_SOURCE_DIR})

@@ -1,0 +1,1 @@
+"""The rows of the bad-input suite (cases_*.py) and what they build their files from."""
