@@ -1,2 +1,4 @@
 # The posture integrator: angles and sensitivities from a gyro stream (built-in models only).
 kincal_add_test(test_integrator SOURCES test_integrator.cpp)
+# The error at the ball: Jacobians, covariance and angle noise at impact.
+kincal_add_test(test_impact_error SOURCES test_impact_error.cpp)

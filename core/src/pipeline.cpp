@@ -204,7 +204,17 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
     }
   }
   if (config.trajectory) {
-    run.trajectory = reconstructTrajectory(chainOf(run.model, last), run.recording, *config.trajectory);
+    const Chain chain = chainOf(run.model, last);
+    run.trajectory = reconstructTrajectory(chain, run.recording, *config.trajectory);
+    if (last) {
+      long first_sample = -1;
+      for (const Swing& swing : run.recording.swings) {
+        if (swing.id == run.trajectory->swing) first_sample = swing.first_sample;
+      }
+      const GyroStream* gyro = run.recording.gyro ? &*run.recording.gyro : nullptr;
+      run.impact_error = impactError(chain, run.model, *last, *run.trajectory, gyro, first_sample,
+                                     "trajectory (error at the ball)");
+    }
   }
   run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return run;
@@ -431,6 +441,39 @@ ResultGroup resultTree(const RunResult& run) {
       g.attributes["swing_plane_error_deg"] =
           ResultValue::number(tr.figures.swing_plane_deg - tr.truth_figures.swing_plane_deg);
     }
+    if (run.impact_error && run.impact_error->known) {
+      const ImpactError& ie = *run.impact_error;
+      ResultGroup& u = g.groups["impact_error"];
+      u.attributes["miss_sigma_mm"] = ResultValue::number(ie.miss_sigma_mm);
+      u.attributes["position_sigma_mm"] = ResultValue::number(ie.position_sigma_mm);
+      u.attributes["speed_sigma_mps"] = ResultValue::number(ie.speed_sigma_mps);
+      u.attributes["path_direction"] = ResultValue::vector3(ie.path_direction, "1");
+      u.datasets["position_covariance"] = ResultValue::matrix(ie.position_covariance_mm2, "mm^2");
+      u.datasets["across_covariance"] = ResultValue::matrix(ie.across_covariance_mm2, "mm^2");
+      std::vector<std::string> names;
+      Eigen::VectorXd miss(static_cast<Eigen::Index>(ie.sources.size())), pos(miss.size()), speed(miss.size()),
+          share(miss.size());
+      for (std::size_t k = 0; k < ie.sources.size(); ++k) {
+        const auto i = static_cast<Eigen::Index>(k);
+        names.push_back(ie.sources[k].name);
+        miss[i] = ie.sources[k].miss_sigma_mm;
+        pos[i] = ie.sources[k].position_sigma_mm;
+        speed[i] = ie.sources[k].speed_sigma_mps;
+        share[i] = ie.sources[k].share;
+      }
+      u.datasets["source_names"] = ResultValue::stringList(names);
+      u.datasets["source_miss_sigma"] = ResultValue::vector(miss, "mm");
+      u.datasets["source_position_sigma"] = ResultValue::vector(pos, "mm");
+      u.datasets["source_speed_sigma"] = ResultValue::vector(speed, "m/s");
+      u.datasets["source_share"] = ResultValue::vector(share, "1 (part of the miss variance)");
+      u.datasets["notes"] = ResultValue::stringList(ie.notes);
+      if (tr.truth_known) {
+        // How far the estimated miss is from the truth across the path, in its predicted σ.
+        u.attributes["across_mahalanobis2"] = ResultValue::number(acrossPathMahalanobis2(
+            tr.figures.impact_position_mm - tr.truth_figures.impact_position_mm, ie.position_covariance_mm2,
+            ie.path_direction));
+      }
+    }
   }
   return root;
 }
@@ -513,8 +556,11 @@ std::string runSummary(const RunResult& run) {
     const PathFigures& f = t.figures;
     out += format("trajectory (%s, %ld samples): impact at sample %d (t = %.3f s)\n", t.swing.c_str(),
                   static_cast<long>(t.t_s.size()), f.impact_index, t.t_s[f.impact_index]);
+    const bool sigma = run.impact_error && run.impact_error->known;
     std::string miss = format("  miss at the ball   %9.2f mm", f.miss_mm);
+    if (sigma) miss += format(" ± %.2f mm", run.impact_error->miss_sigma_mm);
     std::string speed = format("  impact speed       %9.2f m/s (%.1f mph)", f.impact_speed_mps, f.impact_speed_mph);
+    if (sigma) speed += format(" ± %.3f m/s", run.impact_error->speed_sigma_mps);
     std::string miss_at_impact = format("  miss at impact     %9.2f mm", f.miss_at_impact_mm);
     std::string plane = format("  swing plane        %9.2f deg to the ground", f.swing_plane_deg);
     if (t.truth_known) {
@@ -525,6 +571,14 @@ std::string runSummary(const RunResult& run) {
       plane += format("   truth %6.2f deg", g.swing_plane_deg);
     }
     out += miss + "\n" + miss_at_impact + "\n" + speed + "\n" + plane + "\n";
+    if (run.impact_error && run.impact_error->known) {
+      std::string parts;
+      for (const auto& src : run.impact_error->sources) {
+        parts += format("%s%s %.0f %%", parts.empty() ? "" : ", ", src.name.c_str(), 100.0 * src.share);
+      }
+      out += format("  error at the ball  ± %.2f mm (1σ of the miss), ± %.2f mm in position; shares: %s\n",
+                    run.impact_error->miss_sigma_mm, run.impact_error->position_sigma_mm, parts.c_str());
+    }
     if (t.truth_known) {
       out += format("  path error         %9.2f mm RMS, %.2f mm max\n", t.rms_error_mm, t.max_error_mm);
     }

@@ -13,6 +13,7 @@
 #include "kincal/recording.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
+#include "kincal/impact_error.hpp"
 #include "kincal/trajectory.hpp"
 
 namespace kincal {
@@ -27,6 +28,8 @@ struct RunResult {
   std::optional<Estimate> identified;   ///< identify, when run
   std::optional<Estimate> calibrated;   ///< calibrate, when run
   std::optional<Trajectory> trajectory; ///< trajectory, when run
+  /// The error at the ball of the trajectory (kincal/impact_error.hpp), when it ran after an estimate.
+  std::optional<ImpactError> impact_error;
   double seconds = 0.0;         ///< wall time of the run
 
   /// True when every solve converged.
