@@ -607,6 +607,10 @@ void writeFile(const fs::path& path, const std::string& bytes) {
   if (!out) throw IoError(path.string() + ": write failed");
 }
 
+/// χ² with 2 degrees of freedom at 95 %: the error at the ball across the path is covered when its
+/// squared Mahalanobis distance is at most this.
+constexpr double kChi2TwoDof95 = 5.991464547107979;
+
 /// What one trial measured. Vectors are per body parameter (model order), NaN where unknown.
 struct Trial {
   std::uint64_t seed = 0;
@@ -615,6 +619,10 @@ struct Trial {
   double miss_mm = kNaN, truth_miss_mm = kNaN, impact_speed_mps = kNaN,
          truth_impact_speed_mps = kNaN;
   double path_rms_mm = kNaN;
+  /// The error at the ball: the predicted 1σ of the miss and of the impact speed, the club head's
+  /// error at impact across the path (mm) and its squared Mahalanobis distance there under the
+  /// predicted covariance (2 degrees of freedom).
+  double miss_sigma_mm = kNaN, speed_sigma_mps = kNaN, across_error_mm = kNaN, across_m2 = kNaN;
   int at_bound = -1;   ///< values of the final estimate that ended on a bound (-1: no estimate)
   double chi2 = kNaN;  ///< χ² of the final estimate (NaN without a noise model)
   double residual_rms_mm = kNaN;  ///< RMS of the final estimate's touch residuals
@@ -833,6 +841,18 @@ Trial runTrial(const Study& st, const Cell& cell, std::size_t index, const Model
         t.truth_impact_speed_mps = run.trajectory->truth_figures.impact_speed_mps;
         t.path_rms_mm = run.trajectory->rms_error_mm;
       }
+      if (run.impact_error && run.impact_error->known) {
+        const ImpactError& ie = *run.impact_error;
+        t.miss_sigma_mm = ie.miss_sigma_mm;
+        t.speed_sigma_mps = ie.speed_sigma_mps;
+        if (run.trajectory->truth_known) {
+          const Eigen::Vector3d e =
+              run.trajectory->figures.impact_position_mm - run.trajectory->truth_figures.impact_position_mm;
+          const Eigen::Vector3d d = ie.path_direction;
+          t.across_error_mm = (e - d * d.dot(e)).norm();
+          t.across_m2 = acrossPathMahalanobis2(e, ie.position_covariance_mm2, d);
+        }
+      }
     }
     t.status = run.converged() ? "ok" : "not converged";
   } catch (const StudyConfigFault&) {
@@ -856,6 +876,10 @@ struct Summary {
   Eigen::VectorXd rms_error_mm, crlb_rms_mm, rms_over_crlb, identify_rms_error_mm;
   double coverage = kNaN, identify_coverage = kNaN;
   double mean_miss_mm = kNaN, max_miss_mm = kNaN, mean_abs_speed_error_mps = kNaN;
+  /// The error at the ball: mean predicted 1σ of the miss, mean error across the path at impact,
+  /// and how often the predicted covariance covers it (χ²₂ ≤ 5.991) and the speed's σ covers the
+  /// speed error (|error| ≤ 1.96σ).
+  double mean_miss_sigma_mm = kNaN, mean_across_error_mm = kNaN, ball_coverage = kNaN, speed_coverage = kNaN;
 };
 
 /// The final estimate's errors and σ of a trial: calibrate when the run has it, else identify.
@@ -877,6 +901,8 @@ Summary summarize(const std::vector<const Trial*>& trials, std::size_t p, bool c
                   id_count = Eigen::VectorXd::Zero(n);
   double link_sum = 0, link_count = 0, covered = 0, coverable = 0, id_covered = 0, id_coverable = 0;
   double miss_sum = 0, miss_count = 0, miss_max = -1, speed_sum = 0, speed_count = 0;
+  double sigma_sum = 0, sigma_count = 0, across_sum = 0, across_count = 0, ball_covered = 0, speed_covered = 0,
+         speed_coverable = 0;
   std::vector<double> links;
   for (const Trial* t : trials) {
     if (t->status == "failed") ++s.failed;
@@ -924,8 +950,28 @@ Summary summarize(const std::vector<const Trial*>& trials, std::size_t p, bool c
     if (std::isfinite(t->impact_speed_mps) && std::isfinite(t->truth_impact_speed_mps)) {
       speed_sum += std::abs(t->impact_speed_mps - t->truth_impact_speed_mps);
       speed_count += 1;
+      if (std::isfinite(t->speed_sigma_mps)) {
+        speed_coverable += 1;
+        if (std::abs(t->impact_speed_mps - t->truth_impact_speed_mps) <= kCoverageZ * t->speed_sigma_mps)
+          speed_covered += 1;
+      }
+    }
+    if (std::isfinite(t->miss_sigma_mm)) {
+      sigma_sum += t->miss_sigma_mm;
+      sigma_count += 1;
+    }
+    if (std::isfinite(t->across_m2)) {
+      across_sum += t->across_error_mm;
+      across_count += 1;
+      if (t->across_m2 <= kChi2TwoDof95) ball_covered += 1;
     }
   }
+  if (sigma_count > 0) s.mean_miss_sigma_mm = sigma_sum / sigma_count;
+  if (across_count > 0) {
+    s.mean_across_error_mm = across_sum / across_count;
+    s.ball_coverage = ball_covered / across_count;
+  }
+  if (speed_coverable > 0) s.speed_coverage = speed_covered / speed_coverable;
   s.rms_error_mm = s.crlb_rms_mm = s.rms_over_crlb = s.identify_rms_error_mm =
       Eigen::VectorXd::Constant(n, kNaN);
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -1140,7 +1186,8 @@ int studyCommand(const Args& args) {
   std::string table = format("%-*s %3s %4s %3s %6s %6s ", static_cast<int>(name_width), "cell",
                              "ok", "fail", "bnd", "link", "cover");
   for (const auto& n : names) table += format("%6s", initials(n).c_str());
-  table += format(" %10s %7s %7s %6s\n", "RMS/CRLB", "miss", "max", "|dv|");
+  table += format(" %10s %7s %7s %6s %6s %6s %5s %5s\n", "RMS/CRLB", "miss", "max", "|dv|", "sdmiss", "across",
+                  "bcov", "vcov");
   for (std::size_t c = 0; c < cells.size(); ++c) {
     std::vector<const Trial*> list;
     for (std::size_t k = 0; k < st.subjects; ++k) list.push_back(&trials[c * st.subjects + k]);
@@ -1150,7 +1197,8 @@ int studyCommand(const Args& args) {
     Eigen::MatrixXd truth(n, np), id_err(n, np), id_sig(n, np), cal_err(n, np), cal_sig(n, np),
         crlb(n, np), covered(n, np);
     Eigen::VectorXd scale(n), stature(n), miss(n), truth_miss(n), speed(n), truth_speed(n),
-        speed_err(n), path_rms(n), secs(n), chi2(n), residual_rms(n);
+        speed_err(n), path_rms(n), secs(n), chi2(n), residual_rms(n), miss_sigma(n), speed_sigma(n),
+        across(n), across_m2(n);
     std::vector<long long> seeds, converged, at_bound;
     std::vector<std::string> status, messages, subjects;
     for (Eigen::Index k = 0; k < n; ++k) {
@@ -1176,6 +1224,10 @@ int studyCommand(const Args& args) {
       truth_speed[k] = t.truth_impact_speed_mps;
       speed_err[k] = t.impact_speed_mps - t.truth_impact_speed_mps;
       path_rms[k] = t.path_rms_mm;
+      miss_sigma[k] = t.miss_sigma_mm;
+      speed_sigma[k] = t.speed_sigma_mps;
+      across[k] = t.across_error_mm;
+      across_m2[k] = t.across_m2;
       secs[k] = t.seconds;
       chi2[k] = t.chi2;
       residual_rms[k] = t.residual_rms_mm;
@@ -1223,6 +1275,14 @@ int studyCommand(const Args& args) {
     g.datasets["truth_impact_speed"] = ResultValue::vector(truth_speed, "m/s");
     g.datasets["speed_error"] = ResultValue::vector(speed_err, "m/s");
     g.datasets["path_rms_error_mm"] = ResultValue::vector(path_rms, "mm");
+    g.datasets["miss_sigma_mm"] = ResultValue::vector(miss_sigma, "mm");
+    g.datasets["impact_speed_sigma"] = ResultValue::vector(speed_sigma, "m/s");
+    g.datasets["across_error_mm"] = ResultValue::vector(across, "mm");
+    g.datasets["across_mahalanobis2"] = ResultValue::vector(across_m2, "1");
+    g.attributes["mean_miss_sigma_mm"] = ResultValue::number(s.mean_miss_sigma_mm);
+    g.attributes["mean_across_error_mm"] = ResultValue::number(s.mean_across_error_mm);
+    g.attributes["ball_coverage"] = ResultValue::number(s.ball_coverage);
+    g.attributes["speed_coverage"] = ResultValue::number(s.speed_coverage);
     g.datasets["converged"] = ResultValue::integers(converged, "1");
     g.datasets["at_bound"] = ResultValue::integers(at_bound, "1");
     g.datasets["chi2"] = ResultValue::vector(chi2, "1");
@@ -1247,9 +1307,11 @@ int studyCommand(const Args& args) {
       table += format("%6s", fixed(s.rms_error_mm[k], "%.1f").c_str());
     const std::string ratio =
         std::isfinite(ratio_min) ? format("%.2f-%.2f", ratio_min, ratio_max) : std::string("-");
-    table += format(" %10s %7s %7s %6s\n", ratio.c_str(), fixed(s.mean_miss_mm, "%.2f").c_str(),
-                    fixed(s.max_miss_mm, "%.2f").c_str(),
-                    fixed(s.mean_abs_speed_error_mps, "%.3f").c_str());
+    table += format(" %10s %7s %7s %6s %6s %6s %5s %5s\n", ratio.c_str(), fixed(s.mean_miss_mm, "%.2f").c_str(),
+                    fixed(s.max_miss_mm, "%.2f").c_str(), fixed(s.mean_abs_speed_error_mps, "%.3f").c_str(),
+                    fixed(s.mean_miss_sigma_mm, "%.2f").c_str(), fixed(s.mean_across_error_mm, "%.2f").c_str(),
+                    fixed(100.0 * s.ball_coverage, "%.0f%%").c_str(),
+                    fixed(100.0 * s.speed_coverage, "%.0f%%").c_str());
     json failures = json::array();
     for (std::size_t k = 0; k < list.size(); ++k) {
       if (!list[k]->ok()) {
@@ -1281,6 +1343,10 @@ int studyCommand(const Args& args) {
          {"mean_miss_mm", numberOrNull(s.mean_miss_mm)},
          {"max_miss_mm", numberOrNull(s.max_miss_mm)},
          {"mean_abs_speed_error_mps", numberOrNull(s.mean_abs_speed_error_mps)},
+         {"mean_miss_sigma_mm", numberOrNull(s.mean_miss_sigma_mm)},
+         {"mean_across_error_mm", numberOrNull(s.mean_across_error_mm)},
+         {"ball_coverage", numberOrNull(s.ball_coverage)},
+         {"speed_coverage", numberOrNull(s.speed_coverage)},
          {"failures", failures}});
   }
   const fs::path parent = fs::path(output).parent_path();
@@ -1300,7 +1366,9 @@ int studyCommand(const Args& args) {
                  "link: mean |error| (mm)\n"
                  "cover: |error| <= 1.96 sigma; RMS/CRLB: lowest-highest over the lengths; miss: "
                  "at the ball, mean, max (mm)\n"
-                 "|dv|: mean |impact speed error| (m/s)\nRMS per length (mm): "
+                 "|dv|: mean |impact speed error| (m/s); sdmiss: mean predicted 1 sigma of the miss (mm); across: mean\n"
+                 "error of the club head at impact across the path (mm); bcov: the predicted covariance covers it\n"
+                 "(chi2, 2 dof, 95 %); vcov: |speed error| <= 1.96 predicted sigma\nRMS per length (mm): "
               << legend << "\n";
     std::cout << format("wrote %s (%.1f s)\n", output.c_str(), seconds);
   }
