@@ -48,7 +48,14 @@ check(all(len(l) <= 120 for l in lines), f"table wider than 120 columns:\n{so}")
 header = [l for l in lines if l.startswith("cell ")]
 check(len(header) == 1 and header[0].split() == ["cell", "ok", "fail", "bnd", "link", "cover", "sh", "so", "ua", "f", "c",
                                                  "RMS/CRLB", "miss", "max", "|dv|"], f"table header: {header}")
-rows = {l.split()[0]: l.split() for l in lines if l.split() and l.split()[0] in CELLS}
+ball = [l for l in lines if l.startswith("at the ball ")]
+check(len(ball) == 1 and ball[0].split() == ["at", "the", "ball", "sdmiss", "across", "bcov", "sdv", "vcov"],
+      f"error-at-the-ball header: {ball}")
+# The first table (the lengths) and the second (the error at the ball) each have a row per cell.
+first = lines[:next((i for i, l in enumerate(lines) if l.startswith("at the ball ")), len(lines))]
+rows = {l.split()[0]: l.split() for l in first if l.split() and l.split()[0] in CELLS}
+ball_rows = {l.split()[0]: l.split() for l in lines[len(first):] if l.split() and l.split()[0] in CELLS}
+check(sorted(ball_rows) == sorted(CELLS), f"error-at-the-ball rows: {so}")
 check(sorted(rows) == sorted(CELLS), f"table rows: {so}")
 check(f"wrote {out1}" in so and "2 cells x 2 subjects, seed 2026, model dh6, errors after calibrate" in so, so)
 check(os.listdir(STUDY_TMP) == [], f"temporary session folders left behind: {os.listdir(STUDY_TMP)}")
@@ -113,6 +120,15 @@ with h5py.File(out1, "r") as f:
                           g.attrs["rms_error_mm"] / np.sqrt(np.mean(g["crlb_sigma"][()][ok] ** 2, axis=0)), rtol=1e-12),
               f"{cell}: RMS/CRLB")
         check(math.isclose(g.attrs["max_miss_mm"], np.max(g["miss_mm"][()][ok]), rel_tol=1e-12), f"{cell}: max miss")
+        # The error at the ball: its coverage from the per-trial squared Mahalanobis distances
+        # (chi2 with 2 dof at 95 %: 5.991), and the speed's from its errors and sigmas.
+        m2 = g["across_mahalanobis2"][()][ok]
+        check(np.all(np.isfinite(m2)) and math.isclose(g.attrs["ball_coverage"], np.mean(m2 <= 5.991464547107979),
+                                                       rel_tol=1e-12), f"{cell}: ball coverage {m2}")
+        dv, sdv = g["speed_error"][()][ok], g["impact_speed_sigma"][()][ok]
+        check(math.isclose(g.attrs["speed_coverage"], np.mean(np.abs(dv) <= 1.96 * sdv), rel_tol=1e-12),
+              f"{cell}: speed coverage")
+        check(np.all(g["miss_sigma_mm"][()][ok] > 0) and np.all(g["across_error_mm"][()][ok] >= 0), f"{cell}: ball sigma")
         # The Cramér–Rao bound at the truth against the calibration's sigma at its estimate: the same
         # noise model and touches at nearby points, so within a few per cent (measured: 1-13 %).
         crlb = g["crlb_sigma"][()][ok]

@@ -879,7 +879,8 @@ struct Summary {
   /// The error at the ball: mean predicted 1σ of the miss, mean error across the path at impact,
   /// and how often the predicted covariance covers it (χ²₂ ≤ 5.991) and the speed's σ covers the
   /// speed error (|error| ≤ 1.96σ).
-  double mean_miss_sigma_mm = kNaN, mean_across_error_mm = kNaN, ball_coverage = kNaN, speed_coverage = kNaN;
+  double mean_miss_sigma_mm = kNaN, mean_across_error_mm = kNaN, ball_coverage = kNaN, speed_coverage = kNaN,
+         mean_speed_sigma_mps = kNaN;
 };
 
 /// The final estimate's errors and σ of a trial: calibrate when the run has it, else identify.
@@ -902,7 +903,7 @@ Summary summarize(const std::vector<const Trial*>& trials, std::size_t p, bool c
   double link_sum = 0, link_count = 0, covered = 0, coverable = 0, id_covered = 0, id_coverable = 0;
   double miss_sum = 0, miss_count = 0, miss_max = -1, speed_sum = 0, speed_count = 0;
   double sigma_sum = 0, sigma_count = 0, across_sum = 0, across_count = 0, ball_covered = 0, speed_covered = 0,
-         speed_coverable = 0;
+         speed_coverable = 0, speed_sigma_sum = 0;
   std::vector<double> links;
   for (const Trial* t : trials) {
     if (t->status == "failed") ++s.failed;
@@ -952,6 +953,7 @@ Summary summarize(const std::vector<const Trial*>& trials, std::size_t p, bool c
       speed_count += 1;
       if (std::isfinite(t->speed_sigma_mps)) {
         speed_coverable += 1;
+        speed_sigma_sum += t->speed_sigma_mps;
         if (std::abs(t->impact_speed_mps - t->truth_impact_speed_mps) <= kCoverageZ * t->speed_sigma_mps)
           speed_covered += 1;
       }
@@ -971,7 +973,10 @@ Summary summarize(const std::vector<const Trial*>& trials, std::size_t p, bool c
     s.mean_across_error_mm = across_sum / across_count;
     s.ball_coverage = ball_covered / across_count;
   }
-  if (speed_coverable > 0) s.speed_coverage = speed_covered / speed_coverable;
+  if (speed_coverable > 0) {
+    s.speed_coverage = speed_covered / speed_coverable;
+    s.mean_speed_sigma_mps = speed_sigma_sum / speed_coverable;
+  }
   s.rms_error_mm = s.crlb_rms_mm = s.rms_over_crlb = s.identify_rms_error_mm =
       Eigen::VectorXd::Constant(n, kNaN);
   for (Eigen::Index k = 0; k < n; ++k) {
@@ -1186,8 +1191,9 @@ int studyCommand(const Args& args) {
   std::string table = format("%-*s %3s %4s %3s %6s %6s ", static_cast<int>(name_width), "cell",
                              "ok", "fail", "bnd", "link", "cover");
   for (const auto& n : names) table += format("%6s", initials(n).c_str());
-  table += format(" %10s %7s %7s %6s %6s %6s %5s %5s\n", "RMS/CRLB", "miss", "max", "|dv|", "sdmiss", "across",
-                  "bcov", "vcov");
+  table += format(" %10s %7s %7s %6s\n", "RMS/CRLB", "miss", "max", "|dv|");
+  std::string ball_table = format("%-*s %7s %7s %6s %7s %6s\n", static_cast<int>(name_width), "at the ball",
+                                  "sdmiss", "across", "bcov", "sdv", "vcov");
   for (std::size_t c = 0; c < cells.size(); ++c) {
     std::vector<const Trial*> list;
     for (std::size_t k = 0; k < st.subjects; ++k) list.push_back(&trials[c * st.subjects + k]);
@@ -1283,6 +1289,7 @@ int studyCommand(const Args& args) {
     g.attributes["mean_across_error_mm"] = ResultValue::number(s.mean_across_error_mm);
     g.attributes["ball_coverage"] = ResultValue::number(s.ball_coverage);
     g.attributes["speed_coverage"] = ResultValue::number(s.speed_coverage);
+    g.attributes["mean_speed_sigma_mps"] = ResultValue::number(s.mean_speed_sigma_mps);
     g.datasets["converged"] = ResultValue::integers(converged, "1");
     g.datasets["at_bound"] = ResultValue::integers(at_bound, "1");
     g.datasets["chi2"] = ResultValue::vector(chi2, "1");
@@ -1307,11 +1314,13 @@ int studyCommand(const Args& args) {
       table += format("%6s", fixed(s.rms_error_mm[k], "%.1f").c_str());
     const std::string ratio =
         std::isfinite(ratio_min) ? format("%.2f-%.2f", ratio_min, ratio_max) : std::string("-");
-    table += format(" %10s %7s %7s %6s %6s %6s %5s %5s\n", ratio.c_str(), fixed(s.mean_miss_mm, "%.2f").c_str(),
-                    fixed(s.max_miss_mm, "%.2f").c_str(), fixed(s.mean_abs_speed_error_mps, "%.3f").c_str(),
-                    fixed(s.mean_miss_sigma_mm, "%.2f").c_str(), fixed(s.mean_across_error_mm, "%.2f").c_str(),
-                    fixed(100.0 * s.ball_coverage, "%.0f%%").c_str(),
-                    fixed(100.0 * s.speed_coverage, "%.0f%%").c_str());
+    table += format(" %10s %7s %7s %6s\n", ratio.c_str(), fixed(s.mean_miss_mm, "%.2f").c_str(),
+                    fixed(s.max_miss_mm, "%.2f").c_str(), fixed(s.mean_abs_speed_error_mps, "%.3f").c_str());
+    ball_table += format("%-*s %7s %7s %6s %7s %6s\n", static_cast<int>(name_width), cells[c].name.c_str(),
+                         fixed(s.mean_miss_sigma_mm, "%.2f").c_str(), fixed(s.mean_across_error_mm, "%.2f").c_str(),
+                         fixed(100.0 * s.ball_coverage, "%.0f%%").c_str(),
+                         fixed(s.mean_speed_sigma_mps, "%.3f").c_str(),
+                         fixed(100.0 * s.speed_coverage, "%.0f%%").c_str());
     json failures = json::array();
     for (std::size_t k = 0; k < list.size(); ++k) {
       if (!list[k]->ok()) {
@@ -1347,6 +1356,7 @@ int studyCommand(const Args& args) {
          {"mean_across_error_mm", numberOrNull(s.mean_across_error_mm)},
          {"ball_coverage", numberOrNull(s.ball_coverage)},
          {"speed_coverage", numberOrNull(s.speed_coverage)},
+         {"mean_speed_sigma_mps", numberOrNull(s.mean_speed_sigma_mps)},
          {"failures", failures}});
   }
   const fs::path parent = fs::path(output).parent_path();
@@ -1359,16 +1369,17 @@ int studyCommand(const Args& args) {
         "study %s: %zu cells x %zu subjects, seed %llu, model %s, errors after %s\n",
         study_path.c_str(), cells.size(), st.subjects, static_cast<unsigned long long>(st.seed),
         model.name.c_str(), calibrated ? "calibrate" : "identify");
-    std::cout << table;
+    std::cout << table << ball_table;
     std::string legend;
     for (const auto& n : names) legend += (legend.empty() ? "" : ", ") + initials(n) + " " + n;
     std::cout << "ok: converged; fail: threw or did not converge; bnd: ok, a value on its bound; "
                  "link: mean |error| (mm)\n"
                  "cover: |error| <= 1.96 sigma; RMS/CRLB: lowest-highest over the lengths; miss: "
                  "at the ball, mean, max (mm)\n"
-                 "|dv|: mean |impact speed error| (m/s); sdmiss: mean predicted 1 sigma of the miss (mm); across: mean\n"
-                 "error of the club head at impact across the path (mm); bcov: the predicted covariance covers it\n"
-                 "(chi2, 2 dof, 95 %); vcov: |speed error| <= 1.96 predicted sigma\nRMS per length (mm): "
+                 "|dv|: mean |impact speed error| (m/s)\n"
+                 "at the ball: sdmiss, sdv: mean predicted 1 sigma of the miss (mm) and of the impact speed (m/s);\n"
+                 "across: mean error of the club head at impact across the path (mm); bcov: the predicted covariance\n"
+                 "covers it (chi2, 2 dof, 95 %); vcov: |speed error| <= 1.96 predicted sigma\nRMS per length (mm): "
               << legend << "\n";
     std::cout << format("wrote %s (%.1f s)\n", output.c_str(), seconds);
   }
