@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "batch_support.hpp"
 #include "commands.hpp"
 #include "kincal/config.hpp"
 #include "kincal/error.hpp"
@@ -229,57 +230,6 @@ int compareCommand(const Args& args) {
 
 namespace {
 
-/// The session files of a dataset: a dataset.json (its "sessions"), a folder with one, or a folder
-/// of session folders.
-std::vector<fs::path> datasetSessions(const fs::path& dataset) {
-  fs::path manifest = dataset;
-  if (fs::is_directory(dataset)) manifest = dataset / "dataset.json";
-  std::vector<fs::path> out;
-  if (fs::is_regular_file(manifest)) {
-    json doc;
-    try {
-      doc = json::parse(readFileBytes(manifest.string()));
-    } catch (const json::parse_error& e) {
-      throw InputError(manifest.string() + ": not valid JSON: " + e.what());
-    }
-    if (!doc.is_object() || !doc.contains("sessions") || !doc["sessions"].is_array()) {
-      throw InputError(manifest.string() + ": /sessions: expected an array of session.json paths");
-    }
-    for (std::size_t i = 0; i < doc["sessions"].size(); ++i) {
-      if (!doc["sessions"][i].is_string()) {
-        throw InputError(format("%s: /sessions/%zu: expected a string", manifest.string().c_str(), i));
-      }
-      out.push_back(manifest.parent_path() / doc["sessions"][i].get<std::string>());
-    }
-    return out;
-  }
-  if (!fs::is_directory(dataset)) throw InputError(dataset.string() + ": no such dataset (a folder or a dataset.json)");
-  for (const auto& entry : fs::directory_iterator(dataset)) {
-    if (entry.is_directory() && fs::exists(entry.path() / "session.json")) out.push_back(entry.path() / "session.json");
-  }
-  std::sort(out.begin(), out.end());
-  if (out.empty()) throw InputError(dataset.string() + ": no sessions (expected dataset.json or */session.json)");
-  return out;
-}
-
-struct BatchRow {
-  std::string session, status = "error", message, result;
-  std::vector<double> lengths, errors;
-  double miss_mm = kNaN, impact_speed_mps = kNaN, seconds = kNaN;
-};
-
-std::string csvField(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"') out += '"';
-    out += c == '\n' ? ' ' : c;
-  }
-  return out + "\"";
-}
-
-std::string csvNumber(double v) { return std::isfinite(v) ? format("%.10g", v) : ""; }
-
 const char* const kDefaultBatchConfig = R"({
   "model": {"plugin": "dh6"},
   "sensor": {"plugin": "gyro_adc"},
@@ -288,6 +238,24 @@ const char* const kDefaultBatchConfig = R"({
   "calibrate": {},
   "trajectory": {}
 })";
+
+/// A row written by an earlier run that --resume may keep: same config and versions, not an
+/// error, and its result file still there.
+bool completeRow(const fs::path& out_dir, const std::string& id, const BatchProvenance& provenance, BatchRow& row) {
+  const fs::path path = rowPath(out_dir, id);
+  if (!fs::is_regular_file(path)) return false;
+  try {
+    const json j = readJsonFile(path);
+    if (!BatchProvenance::fromJson(j, path.string()).differenceFrom(provenance).empty()) return false;
+    BatchRow r = rowFromJson(j, path.string());
+    if (r.session != id || r.status == "error") return false;
+    if (!r.result.empty() && !fs::is_regular_file(out_dir / r.result)) return false;
+    row = std::move(r);
+    return true;
+  } catch (const Error&) {
+    return false;  // a damaged row: the session runs again
+  }
+}
 
 }  // namespace
 
@@ -298,19 +266,27 @@ int batchCommand(const Args& args) {
       "jobs,j", po::value<int>()->default_value(1), "sessions at a time")(
       "config", po::value<std::string>(), "run config applied to each session (its /sensor/session is replaced)")(
       "set", po::value<std::vector<std::string>>(), "override /json/pointer=VALUE")(
+      "shard", po::value<std::string>(), "only shard I of N (I/N, 0 <= I < N), or slurm (the job array's task)")(
+      "resume", "skip the sessions whose result is complete (same config and versions)")(
       "force", "overwrite existing results");
   po::positional_options_description positional;
   positional.add("dataset", 1);
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: kincal batch DATASET -o DIR [-j N] [--config CONFIG] [--set /ptr=VALUE]... [--force]\n\n" << desc;
+    std::cout << "usage: kincal batch DATASET -o DIR [-j N] [--config CONFIG] [--set /ptr=VALUE]... [--shard I/N|slurm] "
+                 "[--resume] [--force]\n\n"
+              << desc;
     return kExitOk;
   }
   if (!vm.count("dataset")) throw UsageError{"DATASET is required"};
   if (!vm.count("output")) throw UsageError{"-o DIR is required"};
   const int jobs = vm["jobs"].as<int>();
   if (jobs < 1 || jobs > 256) throw UsageError{format("-j: expected 1..256, got %d", jobs)};
+  const bool force = vm.count("force") > 0, resume = vm.count("resume") > 0;
+  if (force && resume) throw UsageError{"--force and --resume exclude each other"};
+  const bool sharded = vm.count("shard") > 0;
+  const Shard shard = sharded ? parseShard(vm["shard"].as<std::string>()) : Shard{};
   const std::vector<std::string> sets = vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{};
   json base;
   std::string config_name = "(default batch config)";
@@ -323,28 +299,84 @@ int batchCommand(const Args& args) {
   }
   base.erase("output");
   const fs::path out_dir = vm["output"].as<std::string>();
-  const bool force = vm.count("force") > 0;
-  const std::vector<fs::path> sessions = datasetSessions(vm["dataset"].as<std::string>());
-  fs::create_directories(out_dir);
-  for (const char* name : {"summary.csv", "summary.h5"}) {
-    if (fs::exists(out_dir / name) && !force) {
-      throw IoError((out_dir / name).string() + ": exists already; expected a new file (hint: --force to overwrite)");
+  const std::string dataset = vm["dataset"].as<std::string>();
+  const std::vector<BatchSession> all = datasetSessions(dataset);
+  std::vector<BatchSession> sessions;
+  for (const auto& s : all) {
+    if (shardOf(s.id, shard.count) == shard.index) sessions.push_back(s);
+  }
+  PluginRegistry main_registry;
+  main_registry.scanDefault();
+  const BatchProvenance provenance = batchProvenance(base, main_registry);
+
+  // What an earlier run left: refused unless --force (start again) or --resume (go on).
+  if (fs::exists(out_dir) && !fs::is_directory(out_dir)) {
+    throw IoError(out_dir.string() + ": exists and is not a folder; expected the folder for the results");
+  }
+  const std::string stem = sharded ? "shards/" + shard.name() : "summary";
+  const std::string hint = " (hint: --resume to skip the sessions done, --force to run them again)";
+  if (!force && !resume) {
+    for (const std::string& name : {stem + ".csv", stem + ".h5", sharded ? stem + ".json" : std::string()}) {
+      if (!name.empty() && fs::exists(out_dir / name)) {
+        throw IoError((out_dir / name).string() + ": exists already; expected a new file" + hint);
+      }
+    }
+    for (const auto& s : sessions) {
+      if (fs::exists(rowPath(out_dir, s.id))) {
+        throw IoError(rowPath(out_dir, s.id).string() + ": exists already, from an earlier batch" + hint);
+      }
     }
   }
+  fs::create_directories(out_dir);
+  if (sharded) {
+    json ids = json::array();
+    for (const auto& s : all) ids.push_back(s.id);
+    json manifest = provenance.toJson();
+    manifest.update({{"kind", "kincal batch shard"},
+                     {"shard", shard.index},
+                     {"shards", shard.count},
+                     {"dataset", dataset},
+                     {"sessions", ids}});
+    const fs::path path = manifestPath(out_dir, shard);
+    if (resume && fs::is_regular_file(path)) {
+      const json old = readJsonFile(path);
+      const std::string diff = BatchProvenance::fromJson(old, path.string()).differenceFrom(provenance);
+      if (!diff.empty()) {
+        throw InputError(path.string() + ": the shard ran with another config or version (" + diff +
+                         "); --resume needs the same (hint: --force to run the shard again)");
+      }
+      if (old.value("sessions", json::array()) != ids) {
+        throw InputError(path.string() + ": the shard ran on another set of sessions; --resume needs the same dataset");
+      }
+    }
+    writeFileAtomically(path, manifest.dump(1) + "\n");
+  }
+
   std::vector<BatchRow> rows(sessions.size());
-  std::vector<std::string> length_names;
+  std::vector<char> skipped(sessions.size(), 0);
+  std::size_t kept = 0;
+  if (resume) {
+    for (std::size_t i = 0; i < sessions.size(); ++i) {
+      if (completeRow(out_dir, sessions[i].id, provenance, rows[i])) {
+        skipped[i] = 1;
+        ++kept;
+      }
+    }
+  }
   std::mutex mutex;
   std::atomic<std::size_t> next{0};
   std::size_t done = 0;
+  const std::size_t to_run = sessions.size() - kept;
   auto worker = [&]() {
     PluginRegistry registry;
     bool scanned = false;
     while (true) {
       const std::size_t i = next++;
       if (i >= sessions.size()) return;
+      if (skipped[i]) continue;
       BatchRow& row = rows[i];
-      const fs::path& session = sessions[i];
-      row.session = session.parent_path().filename().string();
+      const BatchSession& session = sessions[i];
+      row.session = session.id;
       const auto start = std::chrono::steady_clock::now();
       try {
         if (!scanned) {
@@ -352,18 +384,20 @@ int batchCommand(const Args& args) {
           scanned = true;
         }
         json doc = base;
-        doc["sensor"]["session"] = session.string();
+        doc["sensor"]["session"] = session.file.string();
         const RunResult run = runPipeline(doc, config_name + " (" + row.session + ")", registry);
-        const fs::path result = out_dir / (row.session + ".h5");
-        writeResultFile(result.string(), resultTree(run), force);
-        row.result = result.filename().string();
+        const std::string result = session.id + ".h5";
+        const fs::path result_path = out_dir / result;
+        if (!result_path.parent_path().empty()) fs::create_directories(result_path.parent_path());
+        // --resume: a result without a complete row is what a killed run left; it is replaced.
+        writeResultFile(result_path.string(), resultTree(run), force || resume);
+        row.result = result;
         row.status = run.converged() ? "ok" : "not converged";
         const auto lengths = run.finalLengths();
-        std::vector<std::string> names;
         for (const auto& p : run.model.parameters) {
-          names.push_back(p.name);
+          row.length_names.push_back(p.name);
           row.lengths.push_back(lengths.at(p.name));
-          double err = kNaN;
+          double err = std::numeric_limits<double>::quiet_NaN();
           if (run.recording.truth) {
             const auto it = run.recording.truth->lengths_mm.find(p.name);
             if (it != run.recording.truth->lengths_mm.end()) err = lengths.at(p.name) - it->second;
@@ -374,8 +408,6 @@ int batchCommand(const Args& args) {
           row.miss_mm = run.trajectory->figures.miss_mm;
           row.impact_speed_mps = run.trajectory->figures.impact_speed_mps;
         }
-        std::lock_guard<std::mutex> lock(mutex);
-        if (length_names.empty()) length_names = names;
       } catch (const IdentifiabilityError& e) {
         row.status = "not identifiable";
         row.message = e.what();
@@ -384,92 +416,34 @@ int batchCommand(const Args& args) {
         row.message = e.what();
       }
       row.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      std::string row_problem;
+      try {
+        writeFileAtomically(rowPath(out_dir, session.id), rowToJson(row, provenance).dump(1) + "\n");
+      } catch (const std::exception& e) {
+        row_problem = e.what();
+      }
       std::lock_guard<std::mutex> lock(mutex);
       ++done;
-      std::cerr << format("[%zu/%zu] %s: %s (%.2f s)%s%s\n", done, sessions.size(), row.session.c_str(),
+      std::cerr << format("[%zu/%zu] %s: %s (%.2f s)%s%s\n", done, to_run, row.session.c_str(),
                           row.status.c_str(), row.seconds, row.message.empty() ? "" : ": ",
                           row.message.substr(0, row.message.find('\n')).c_str());
+      if (!row_problem.empty()) std::cerr << "kincal batch: " << row_problem << "\n";
     }
   };
   std::vector<std::thread> threads;
-  const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(jobs), sessions.size());
+  const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(jobs), std::max<std::size_t>(1, to_run));
   for (std::size_t t = 0; t < count; ++t) threads.emplace_back(worker);
   for (auto& t : threads) t.join();
 
-  // summary.csv and summary.h5
-  const std::size_t p = length_names.size();
-  for (auto& row : rows) {
-    row.lengths.resize(p, kNaN);
-    row.errors.resize(p, kNaN);
-  }
-  {
-    std::string csv = "session,status,result";
-    for (const auto& n : length_names) csv += "," + n + "_mm";
-    for (const auto& n : length_names) csv += ",error_" + n + "_mm";
-    csv += ",miss_mm,impact_speed_mps,seconds,message\n";
-    for (const auto& row : rows) {
-      csv += csvField(row.session) + "," + csvField(row.status) + "," + csvField(row.result);
-      for (const double v : row.lengths) csv.append(",").append(csvNumber(v));
-      for (const double v : row.errors) csv.append(",").append(csvNumber(v));
-      csv += "," + csvNumber(row.miss_mm) + "," + csvNumber(row.impact_speed_mps) + "," + csvNumber(row.seconds) + "," +
-             csvField(row.message) + "\n";
-    }
-    const fs::path path = out_dir / "summary.csv";
-    std::ofstream out(path.string() + ".tmp", std::ios::binary | std::ios::trunc);
-    out << csv;
-    out.close();
-    if (!out) throw IoError(path.string() + ": cannot write");
-    fs::rename(path.string() + ".tmp", path);
-  }
-  {
-    const auto n = static_cast<Eigen::Index>(rows.size());
-    Eigen::MatrixXd lengths(n, static_cast<Eigen::Index>(p)), errors(n, static_cast<Eigen::Index>(p));
-    Eigen::VectorXd miss(n), speed(n), seconds(n);
-    std::vector<std::string> names, status, messages, results;
-    for (Eigen::Index i = 0; i < n; ++i) {
-      const BatchRow& row = rows[static_cast<std::size_t>(i)];
-      names.push_back(row.session);
-      status.push_back(row.status);
-      messages.push_back(row.message);
-      results.push_back(row.result);
-      for (std::size_t c = 0; c < p; ++c) {
-        lengths(i, static_cast<Eigen::Index>(c)) = row.lengths[c];
-        errors(i, static_cast<Eigen::Index>(c)) = row.errors[c];
-      }
-      miss[i] = row.miss_mm;
-      speed[i] = row.impact_speed_mps;
-      seconds[i] = row.seconds;
-    }
-    ResultGroup root;
-    root.attributes["kincal_version"] = ResultValue::text(KINCAL_VERSION);
-    root.attributes["config"] = ResultValue::text(base.dump(2));
-    ResultGroup& g = root.groups["summary"];
-    g.datasets["sessions"] = ResultValue::stringList(names);
-    g.datasets["status"] = ResultValue::stringList(status);
-    g.datasets["messages"] = ResultValue::stringList(messages);
-    g.datasets["results"] = ResultValue::stringList(results);
-    g.datasets["length_names"] = ResultValue::stringList(length_names);
-    g.datasets["lengths"] = ResultValue::matrix(lengths, "mm");
-    g.datasets["length_errors"] = ResultValue::matrix(errors, "mm");
-    g.datasets["miss_mm"] = ResultValue::vector(miss, "mm");
-    g.datasets["impact_speed"] = ResultValue::vector(speed, "m/s");
-    g.datasets["seconds"] = ResultValue::vector(seconds, "s");
-    writeResultFile((out_dir / "summary.h5").string(), root, true);
-  }
-  std::size_t failed = 0, unconverged = 0;
-  for (const auto& row : rows) {
-    if (row.status == "error") ++failed;
-    if (row.status == "not converged" || row.status == "not identifiable") ++unconverged;
-  }
-  std::cout << format("batch: %zu sessions, %zu ok, %zu failed, %zu not converged or not identifiable; wrote %s\n",
-                      rows.size(), rows.size() - failed - unconverged, failed, unconverged,
-                      (out_dir / "summary.csv").string().c_str());
-  for (const auto& row : rows) {
-    if (row.status != "ok") std::cout << "  " << row.session << ": " << row.status << ": " << row.message << "\n";
-  }
-  if (failed > 0) return kExitBadInput;
-  if (unconverged > 0) return kExitNotIdentifiable;
-  return kExitOk;
+  writeBatchSummary(out_dir, stem, rows, base.dump(2));
+  std::string what = "batch";
+  if (sharded) what += format(" shard %zu/%zu (%zu of the dataset's %zu sessions)", shard.index, shard.count,
+                              sessions.size(), all.size());
+  if (resume) what += format(", %zu complete already (--resume), %zu run", kept, to_run);
+  const int code = reportRows(rows, what, (out_dir / (stem + ".csv")).string());
+  // A shard did its work when every one of its sessions has its row; how they went is the merge's
+  // to report (and a job array's afterok then starts the merge).
+  return sharded ? kExitOk : code;
 }
 
 }  // namespace kincal::cli

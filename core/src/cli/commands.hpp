@@ -37,5 +37,7 @@ int checkCommand(const Args& args);
 int compareCommand(const Args& args);
 int batchCommand(const Args& args);
 int studyCommand(const Args& args);
+int mergeCommand(const Args& args);
+int slurmScriptCommand(const Args& args);
 
 }  // namespace kincal::cli

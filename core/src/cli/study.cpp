@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "batch_support.hpp"
 #include "commands.hpp"
 #include "kincal/anthropometry.hpp"
 #include "kincal/config.hpp"
@@ -36,6 +37,7 @@
 #include "kincal/results.hpp"
 #include "kincal/sensor_plugin.hpp"
 #include "kincal/session.hpp"
+#include "kincal/sha256.hpp"
 
 namespace po = boost::program_options;
 namespace fs = std::filesystem;
@@ -53,7 +55,7 @@ constexpr double kCoverageZ = 1.96;
 const char* const kSimulator = "virtual_subject";
 const char* const kUsage =
     "kincal study STUDY.json -o OUT.h5 [--force] [--subjects N] [--seed S] [--only-cell NAME] [-j "
-    "N] [--json]";
+    "N] [--json] [--shard I/N|slurm | --merge SHARD.h5...]";
 
 // ---------------------------------------------------------------------------------------------
 // Seeds
@@ -1025,6 +1027,182 @@ std::string fixed(double v, const char* fmt) {
   return std::isfinite(v) ? format(fmt, v) : std::string("-");
 }
 
+
+// ---------------------------------------------------------------------------------------------
+// Shards: a share of the trials in a file of their own, and the shards merged back
+// ---------------------------------------------------------------------------------------------
+
+const char* const kShardKind = "kincal study shard";
+
+/// What a shard and the run it merges into must agree on: the study (its text), the base seed,
+/// the subjects per cell, the cells chosen, kincal's version.
+std::string studyIdentity(const Study& st, const std::vector<Cell>& cells) {
+  json j = {{"study", st.document}, {"run", st.run}, {"seed", st.seed}, {"subjects", st.subjects},
+            {"kincal_version", KINCAL_VERSION}, {"cells", json::array()}};
+  for (const auto& c : cells) j["cells"].push_back(c.name);
+  return sha256Hex(j.dump());
+}
+
+/// The trials `list` (indices into `trials`: cell position × subjects + trial) as a shard file.
+void writeStudyShard(const std::string& path, bool force, const Study& st, const std::vector<Cell>& cells,
+                     const Shard& shard, const std::vector<std::size_t>& list, const std::vector<Trial>& trials,
+                     std::size_t p, double seconds) {
+  ResultGroup root;
+  root.attributes["kind"] = ResultValue::text(kShardKind);
+  root.attributes["kincal_version"] = ResultValue::text(KINCAL_VERSION);
+  root.attributes["identity"] = ResultValue::text(studyIdentity(st, cells));
+  root.attributes["shard"] = ResultValue::integer(static_cast<long long>(shard.index));
+  root.attributes["shards"] = ResultValue::integer(static_cast<long long>(shard.count));
+  root.attributes["trials"] = ResultValue::integer(static_cast<long long>(list.size()));
+  root.attributes["seconds"] = ResultValue::number(seconds);
+  const auto m = static_cast<Eigen::Index>(list.size());
+  const auto np = static_cast<Eigen::Index>(p);
+  if (m > 0) {
+    std::vector<long long> index, seed, at_bound;
+    std::vector<std::string> status, message, subject;
+    Eigen::MatrixXd truth(m, np), id_err(m, np), id_sig(m, np), cal_err(m, np), cal_sig(m, np), crlb(m, np);
+    Eigen::MatrixXd scalars(m, 10);
+    for (Eigen::Index r = 0; r < m; ++r) {
+      const Trial& t = trials[list[static_cast<std::size_t>(r)]];
+      index.push_back(static_cast<long long>(list[static_cast<std::size_t>(r)]));
+      seed.push_back(static_cast<long long>(t.seed));
+      at_bound.push_back(t.at_bound);
+      status.push_back(t.status);
+      message.push_back(t.message);
+      subject.push_back(t.subject);
+      truth.row(r) = t.truth.transpose();
+      id_err.row(r) = t.identify_error.transpose();
+      id_sig.row(r) = t.identify_sigma.transpose();
+      cal_err.row(r) = t.calibrate_error.transpose();
+      cal_sig.row(r) = t.calibrate_sigma.transpose();
+      crlb.row(r) = t.crlb.transpose();
+      scalars.row(r) << t.scale, t.stature_mm, t.miss_mm, t.truth_miss_mm, t.impact_speed_mps,
+          t.truth_impact_speed_mps, t.path_rms_mm, t.chi2, t.residual_rms_mm, t.seconds;
+    }
+    ResultGroup& g = root.groups["trials"];
+    g.datasets["index"] = ResultValue::integers(index, "1");
+    g.datasets["seed"] = ResultValue::integers(seed, "1");
+    g.datasets["at_bound"] = ResultValue::integers(at_bound, "1");
+    g.datasets["status"] = ResultValue::stringList(status);
+    g.datasets["message"] = ResultValue::stringList(message);
+    g.datasets["subject"] = ResultValue::stringList(subject);
+    g.datasets["truth"] = ResultValue::matrix(truth, "mm");
+    g.datasets["identify_error"] = ResultValue::matrix(id_err, "mm");
+    g.datasets["identify_sigma"] = ResultValue::matrix(id_sig, "mm");
+    g.datasets["calibrate_error"] = ResultValue::matrix(cal_err, "mm");
+    g.datasets["calibrate_sigma"] = ResultValue::matrix(cal_sig, "mm");
+    g.datasets["crlb"] = ResultValue::matrix(crlb, "mm");
+    g.datasets["scalars"] = ResultValue::matrix(
+        scalars,
+        "scale, stature_mm, miss_mm, truth_miss_mm, impact_speed_mps, truth_impact_speed_mps, path_rms_mm, chi2, "
+        "residual_rms_mm, seconds");
+  }
+  const fs::path parent = fs::path(path).parent_path();
+  if (!parent.empty()) fs::create_directories(parent);
+  writeResultFile(path, root, force);
+}
+
+/// Reads the shard files into `trials`; every trial of the run exactly once, every shard of the
+/// same study (same seed, subjects and cells) and kincal. Returns the shards' seconds, summed.
+double readStudyShards(const std::vector<std::string>& files, const Study& st, const std::vector<Cell>& cells,
+                       std::size_t p, std::vector<Trial>& trials) {
+  const std::string identity = studyIdentity(st, cells);
+  std::vector<std::string> owner(trials.size());
+  std::map<long long, std::string> shard_files;
+  long long shards = -1;
+  double seconds = 0;
+  const auto np = static_cast<Eigen::Index>(p);
+  for (const auto& file : files) {
+    const ResultGroup root = readResultFile(file);
+    auto attr = [&](const char* name) -> const ResultValue& {
+      const ResultValue* v = root.attribute("/", name);
+      if (!v) throw InputError(file + ": /@" + name + ": missing; expected a shard of kincal study --shard I/N");
+      return *v;
+    };
+    if (attr("kind").strings.empty() || attr("kind").strings[0] != kShardKind) {
+      throw InputError(file + ": not a shard of kincal study --shard I/N (attribute kind)");
+    }
+    if (attr("identity").strings.empty() || attr("identity").strings[0] != identity) {
+      throw InputError(file + ": a shard of another study, seed, subject count, cell choice or kincal version "
+                       "than this run's (" + st.where + ")");
+    }
+    const auto index = static_cast<long long>(attr("shard").numbers.at(0));
+    const auto count = static_cast<long long>(attr("shards").numbers.at(0));
+    if (shards >= 0 && count != shards) {
+      throw InputError(format("%s: a shard of %lld, but %s is one of %lld", file.c_str(), count,
+                              shard_files.begin()->second.c_str(), shards));
+    }
+    shards = count;
+    const auto [it, fresh] = shard_files.emplace(index, file);
+    if (!fresh) throw InputError(format("%s and %s: shard %lld of %lld twice", it->second.c_str(), file.c_str(), index, count));
+    seconds += attr("seconds").numbers.at(0);
+    const auto m = static_cast<std::size_t>(attr("trials").numbers.at(0));
+    if (m == 0) continue;
+    auto data = [&](const char* name, std::size_t width) -> const ResultValue& {
+      const ResultValue* v = root.dataset(std::string("/trials/") + name);
+      const std::size_t cells_wanted = m * width;
+      if (!v || v->size() != cells_wanted) {
+        throw InputError(format("%s: /trials/%s: missing or not %zu values", file.c_str(), name, cells_wanted));
+      }
+      return *v;
+    };
+    const ResultValue& index_v = data("index", 1);
+    const ResultValue &seed = data("seed", 1), &at_bound = data("at_bound", 1), &status = data("status", 1),
+                      &message = data("message", 1), &subject = data("subject", 1), &scalars = data("scalars", 10);
+    const ResultValue* matrices[6] = {&data("truth", p),           &data("identify_error", p), &data("identify_sigma", p),
+                                      &data("calibrate_error", p), &data("calibrate_sigma", p), &data("crlb", p)};
+    for (std::size_t r = 0; r < m; ++r) {
+      const double at = index_v.numbers[r];
+      if (!(at >= 0) || at >= static_cast<double>(trials.size())) {
+        throw InputError(format("%s: /trials/index[%zu]: %g is not a trial of this run", file.c_str(), r, at));
+      }
+      const auto i = static_cast<std::size_t>(at);
+      const Cell& cell = cells[i / st.subjects];
+      if (!owner[i].empty()) {
+        throw InputError(format("%s and %s: cell %s trial %zu twice", owner[i].c_str(), file.c_str(),
+                                cell.name.c_str(), i % st.subjects));
+      }
+      owner[i] = file;
+      Trial& t = trials[i];
+      t.seed = static_cast<std::uint64_t>(seed.numbers[r]);
+      t.at_bound = static_cast<int>(at_bound.numbers[r]);
+      t.status = status.strings[r];
+      t.message = message.strings[r];
+      t.subject = subject.strings[r];
+      Eigen::VectorXd* vectors[6] = {&t.truth,           &t.identify_error,  &t.identify_sigma,
+                                     &t.calibrate_error, &t.calibrate_sigma, &t.crlb};
+      for (int k = 0; k < 6; ++k) {
+        vectors[k]->resize(np);
+        for (Eigen::Index j = 0; j < np; ++j) (*vectors[k])[j] = matrices[k]->numbers[r * p + static_cast<std::size_t>(j)];
+      }
+      double* fields[10] = {&t.scale,          &t.stature_mm,   &t.miss_mm, &t.truth_miss_mm,      &t.impact_speed_mps,
+                            &t.truth_impact_speed_mps, &t.path_rms_mm, &t.chi2, &t.residual_rms_mm, &t.seconds};
+      for (std::size_t k = 0; k < 10; ++k) *fields[k] = scalars.numbers[r * 10 + k];
+    }
+  }
+  std::vector<std::string> missing;
+  for (std::size_t i = 0; i < trials.size(); ++i) {
+    if (owner[i].empty()) {
+      missing.push_back(format("%s trial %zu", cells[i / st.subjects].name.c_str(), i % st.subjects));
+    }
+  }
+  std::vector<std::string> absent_shards;
+  for (long long k = 0; k < shards; ++k) {
+    if (!shard_files.count(k)) absent_shards.push_back(format("%lld/%lld", k, shards));
+  }
+  if (!missing.empty()) {
+    std::string shown;
+    for (std::size_t k = 0; k < missing.size() && k < 10; ++k) shown += (k ? ", " : "") + missing[k];
+    if (missing.size() > 10) shown += format(", ... (%zu more)", missing.size() - 10);
+    std::string absent;
+    for (const auto& a : absent_shards) absent += (absent.empty() ? "" : ", ") + a;
+    throw InputError(format("%s: %zu of %zu trials missing from the shards given: %s%s", st.where.c_str(),
+                            missing.size(), trials.size(), shown.c_str(),
+                            absent.empty() ? "" : ("; shards not given: " + absent).c_str()));
+  }
+  return seconds;
+}
+
 }  // namespace
 
 int studyCommand(const Args& args) {
@@ -1038,7 +1216,11 @@ int studyCommand(const Args& args) {
       "run only this cell (profile.protocol[.noise]; repeatable)")(
       "jobs,j", po::value<int>()->default_value(1),
       "trials at a time (threads, one plugin registry each)")(
-      "json", "print one JSON object instead of the table");
+      "json", "print one JSON object instead of the table")(
+      "shard", po::value<std::string>(),
+      "only shard I of N of the trials (I/N, or slurm: the job array's task); -o gets the shard file")(
+      "merge", po::value<std::vector<std::string>>()->multitoken(),
+      "the shard files of this study (--shard I/N) into the result, instead of running the trials");
   po::positional_options_description positional;
   positional.add("study", 1);
   bool help = false;
@@ -1073,6 +1255,9 @@ int studyCommand(const Args& args) {
     throw IoError(output + ": exists already; expected a new file (hint: --force to overwrite)");
   }
   const bool as_json = vm.count("json") > 0;
+  const bool sharded = vm.count("shard") > 0, merging = vm.count("merge") > 0;
+  if (sharded && merging) throw UsageError{"--shard and --merge exclude each other"};
+  const Shard shard = sharded ? parseShard(vm["shard"].as<std::string>()) : Shard{};
 
   std::vector<Cell> cells = makeCells(st);
   if (vm.count("only-cell")) {
@@ -1108,6 +1293,13 @@ int studyCommand(const Args& args) {
   // The trials, N at a time; each worker has its own registry and plugin objects.
   const std::size_t total = cells.size() * st.subjects;
   std::vector<Trial> trials(total);
+  // The trials this run computes: all, or a shard's (trial k of the cell at position c of the
+  // full cell list is trial c · subjects + k; shard I takes those equal to I modulo N).
+  std::vector<std::size_t> todo;
+  for (std::size_t i = 0; i < total && !merging; ++i) {
+    const std::size_t global = cells[i / st.subjects].index * st.subjects + i % st.subjects;
+    if (global % shard.count == shard.index) todo.push_back(i);
+  }
   std::vector<std::size_t> cell_done(cells.size(), 0);
   std::vector<double> cell_seconds(cells.size(), 0.0);
   std::atomic<std::size_t> next{0};
@@ -1124,8 +1316,9 @@ int studyCommand(const Args& args) {
       }
       const auto simulator = own.createAs<SensorPlugin>(PluginKind::kSensor, kSimulator);
       while (!abort) {
-        const std::size_t i = next++;
-        if (i >= total) return;
+        const std::size_t at = next++;
+        if (at >= todo.size()) return;
+        const std::size_t i = todo[at];
         const std::size_t c = i / st.subjects, k = i % st.subjects;
         trials[i] = runTrial(st, cells[c], k, model, *simulator, own);
         std::lock_guard<std::mutex> lock(mutex);
@@ -1155,15 +1348,26 @@ int studyCommand(const Args& args) {
       abort = true;
     }
   };
-  {
+  double merged_seconds = 0;
+  if (merging) {
+    merged_seconds = readStudyShards(vm["merge"].as<std::vector<std::string>>(), st, cells, p, trials);
+  } else {
     std::vector<std::thread> threads;
-    const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(jobs), total);
+    const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(jobs), todo.size());
     for (std::size_t t = 0; t < count; ++t) threads.emplace_back(worker);
     for (auto& t : threads) t.join();
   }
   if (fatal) std::rethrow_exception(fatal);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds = merging ? merged_seconds
+                                 : std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (sharded) {
+    writeStudyShard(output, force, st, cells, shard, todo, trials, p, seconds);
+    std::size_t ok = 0;
+    for (const std::size_t i : todo) ok += trials[i].ok() ? 1 : 0;
+    std::cout << format("study %s: shard %zu/%zu: %zu of %zu trials, %zu ok; wrote %s (%.1f s)\n",
+                        study_path.c_str(), shard.index, shard.count, todo.size(), total, ok, output.c_str(), seconds);
+    return kExitOk;
+  }
 
   // Summaries, the HDF5 tree, the table and the JSON.
   ResultGroup root;
