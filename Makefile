@@ -27,6 +27,13 @@ test: build
 bench: deps
 	@cmake --preset bench >/dev/null && cmake --build --preset bench -j$(JOBS) && ./scripts/bench.sh build-bench
 
+# kincal batch as a Slurm job array on a real single-node Slurm on loopback (the test starts and
+# stops its own munged, slurmctld and slurmd); installs slurm-wlm and munge when missing.
+.PHONY: test-slurm
+test-slurm: build
+	@./scripts/install-deps.sh --slurm
+	@./tests/slurm/test_slurm.sh $(BUILD_DIR)
+
 asan: deps
 	@cmake --preset asan >/dev/null && cmake --build --preset asan -j$(JOBS) && ctest --preset asan -j$(JOBS)
 

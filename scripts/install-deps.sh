@@ -16,6 +16,10 @@ packages=(
   libbenchmark-dev
   python3-h5py python3-numpy python3-scipy
 )
+# --slurm: also a single-node Slurm and munge, for `make test-slurm` (not needed by `make test`).
+if [ "${1:-}" = "--slurm" ]; then
+  packages+=(slurm-wlm munge)
+fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -69,7 +69,7 @@ int mergeCommand(const Args& args) {
   po::options_description desc("kincal merge");
   desc.add_options()("dir", po::value<std::vector<std::string>>(), "the -o folder(s) of the shards")(
       "output,o", po::value<std::string>(), "where summary.csv and summary.h5 go (default: the first DIR)")(
-      "list-missing", "print the sessions without a complete result (one per line) and stop")(
+      "list-missing", "print the sessions to rerun, missing or failed (one per line), and stop")(
       "force", "overwrite an existing summary");
   po::positional_options_description positional;
   positional.add("dir", -1);
@@ -123,7 +123,8 @@ int mergeCommand(const Args& args) {
 
   // Every session of the dataset exactly once, with the same provenance.
   std::vector<BatchRow> rows;
-  std::vector<std::string> missing, missing_shown;
+  std::vector<std::string> missing, missing_shown, to_rerun;
+  std::size_t failed = 0;
   std::map<std::size_t, std::size_t> missing_per_shard;
   for (const auto& id : ref.sessions) {
     const std::size_t shard = shardOf(id, ref.count);
@@ -156,13 +157,19 @@ int mergeCommand(const Args& args) {
       missing.push_back(id);
       missing_shown.push_back(format("%s (shard %zu/%zu: %s)", id.c_str(), shard, ref.count, why.c_str()));
       ++missing_per_shard[shard];
+      to_rerun.push_back(id);
       continue;
+    }
+    if (row.status == "error") {
+      to_rerun.push_back(id);
+      ++failed;
     }
     rows.push_back(std::move(row));
   }
   if (list_missing) {
-    for (const auto& id : missing) std::cout << id << "\n";
-    std::cerr << format("kincal merge: %zu of %zu sessions missing\n", missing.size(), ref.sessions.size());
+    for (const auto& id : to_rerun) std::cout << id << "\n";
+    std::cerr << format("kincal merge: %zu of %zu sessions to rerun: %zu missing, %zu failed\n", to_rerun.size(),
+                        ref.sessions.size(), missing.size(), failed);
     return kExitOk;
   }
   if (!missing.empty()) {
