@@ -31,6 +31,10 @@ chmod 755 "$scratch"
 pids=()
 cleanup() {
   local rc=$?
+  if [ "${#pids[@]}" -ge 3 ]; then  # jobs of this test's own cluster still running: cancelled first
+    timeout 10 scancel --full --user "$(id -un)" 2>/dev/null || true
+    sleep 1
+  fi
   for pid in "${pids[@]}"; do kill "$pid" 2>/dev/null || true; done
   for pid in "${pids[@]}"; do
     for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
@@ -56,9 +60,12 @@ wait_for() {
     sleep 0.5
   done
 }
-# A free TCP port on loopback.
-free_port() {
-  /usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'
+# Two free TCP ports on loopback (both held while they are picked, so they differ).
+free_ports() {
+  /usr/bin/python3 -c 'import socket
+a, b = socket.socket(), socket.socket()
+a.bind(("127.0.0.1", 0)); b.bind(("127.0.0.1", 0))
+print(a.getsockname()[1], b.getsockname()[1])'
 }
 # The pid a daemon wrote into its pid file.
 pid_from() {
@@ -79,8 +86,9 @@ pids+=("$(pid_from "$scratch/munged.pid")")
 munge -S "$socket" -n | unmunge -S "$socket" | grep -q "Success" || fail "munge -n | unmunge did not say Success"
 
 # --- slurmctld and slurmd (in the foreground of their own, so $! is the daemon)
+read -r port_ctld port_d < <(free_ports)
 sed -e "s|HOSTNAME|$(hostname -s)|g" -e "s|SCRATCH|$scratch|g" -e "s|MUNGE_SOCKET|$socket|g" \
-  -e "s|PORT_CTLD|$(free_port)|" -e "s|PORT_D|$(free_port)|" "$here/slurm.conf.in" >"$scratch/slurm.conf"
+  -e "s|PORT_CTLD|$port_ctld|" -e "s|PORT_D|$port_d|" "$here/slurm.conf.in" >"$scratch/slurm.conf"
 export SLURM_CONF="$scratch/slurm.conf"
 slurmctld -D -f "$SLURM_CONF" >"$scratch/log/slurmctld.out" 2>&1 &
 pids+=("$!")
