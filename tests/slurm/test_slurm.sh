@@ -9,7 +9,10 @@
 #   3. breaks one session and lets one shard never run (submitted held, that task cancelled):
 #      kincal merge names the missing sessions, --list-missing prints exactly the ones to rerun,
 #      and resubmitting (the tasks run with --resume) reruns just those and completes the set,
-#      equal to the reference again.
+#      equal to the reference again;
+#   4. kills a task midway (its third session hangs on a FIFO for a recording; the task is
+#      cancelled while it runs) and checks that rerunning it runs just the sessions left and gives
+#      the shard the array gave.
 # It stops every daemon it started, by pid, even on failure (a trap), and removes the scratch folder.
 # Run as root: tests/slurm/test_slurm.sh BUILD_DIR (make test-slurm installs the packages first).
 set -euo pipefail
@@ -112,6 +115,30 @@ expect_states() {  # JOBID STATE: every task ended in STATE
   [ "$got" = "$2 " ] || fail "job $1: states $got, expected $2"
 }
 
+# sessions_of_shard I: the sessions of shard I of 4, in the order the shard runs them (the
+# dataset's sorted ids; the shard of an id is FNV-1a 64 of it modulo 4).
+sessions_of_shard() {
+  /usr/bin/python3 - "$1" <<'PY'
+import sys
+ids = sorted(f"g{g}/s{i:03d}" for g in range(4) for i in range(1, 11))
+def shard(s, n):
+    h = 0xcbf29ce484222325
+    for b in s.encode():
+        h = ((h ^ b) * 0x100000001b3) % (1 << 64)
+    return h % n
+print(" ".join(s for s in ids if shard(s, 4) == int(sys.argv[1])))
+PY
+}
+# submit_task0 SCRIPT: the 4-task array with only task 0 let run (submitted held, 1-3 cancelled).
+submit_task0() {
+  local job
+  job=$(sbatch --parsable --hold "$1")
+  job=${job%%;*}
+  scancel "${job}_1" "${job}_2" "${job}_3"
+  scontrol release "$job"
+  echo "$job"
+}
+
 # --- the dataset: 40 sessions, g0..g3/s001..s010 (folder names shared between the groups)
 ds="$scratch/ds"
 /usr/bin/python3 "$here/make_dataset.py" "$scratch/sim" 40 4
@@ -173,17 +200,7 @@ wait_for "$timeout_s" "job array $held" every_job_ended "$held"
 mv "$scratch/joint_angles.csv.saved" "$ds/$broken/joint_angles.csv"
 
 # what was missed: shard 3's sessions (it never started) and the broken one (failed)
-shard3=$(/usr/bin/python3 - "$ds" <<'PY'
-import sys
-ids = sorted(f"g{g}/s{i:03d}" for g in range(4) for i in range(1, 11))
-def shard(s, n):
-    h = 0xcbf29ce484222325
-    for b in s.encode():
-        h = ((h ^ b) * 0x100000001b3) % (1 << 64)
-    return h % n
-print(" ".join(s for s in ids if shard(s, 4) == 3))
-PY
-)
+shard3=$(sessions_of_shard 3)
 n3=$(echo "$shard3" | wc -w)
 [ "$n3" -ge 1 ] || fail "shard 3 has no sessions"
 set +e
@@ -224,4 +241,44 @@ done
 [ "$ran" -eq $((n3 + 1)) ] || fail "the rerun ran $ran sessions, expected $((n3 + 1))"
 same_as_ref "$out2"
 echo "test_slurm: the rerun ran just the $((n3 + 1)) sessions; the set is complete and equals the one-process batch"
+# --- 4. a task killed midway: its third session never ends (the recording a FIFO nobody writes)
+out3="$scratch/out3"
+"$kincal" slurm-script "$ds" --config "$config" --array 4 -o "$out3" -j 1 >/dev/null
+read -r -a order0 <<<"$(sessions_of_shard 0)"
+[ "${#order0[@]}" -ge 4 ] || fail "shard 0 has ${#order0[@]} sessions; expected at least 4"
+hang=${order0[2]}
+mv "$ds/$hang/joint_angles.csv" "$scratch/joint_angles.csv.saved"
+mkfifo "$ds/$hang/joint_angles.csv"
+job=$(submit_task0 "$out3/slurm/batch.sbatch")
+two_rows() { [ -f "$out3/rows/${order0[0]}.json" ] && [ -f "$out3/rows/${order0[1]}.json" ]; }
+wait_for "$timeout_s" "the first two rows of shard 0" two_rows
+sleep 2
+killed=0
+if [ "$(job_state "${job}_0")" = "RUNNING" ]; then
+  scancel "${job}_0"
+  killed=1
+fi
+wait_for "$timeout_s" "task 0 of $job to end" every_job_ended "${job}_0"
+rm "$ds/$hang/joint_angles.csv"
+mv "$scratch/joint_angles.csv.saved" "$ds/$hang/joint_angles.csv"
+if [ "$killed" -eq 1 ]; then
+  expect_states "${job}_0" CANCELLED
+  for s in "${order0[@]:2}"; do
+    [ ! -e "$out3/rows/$s.json" ] || fail "$s has a row, but its task was killed before it"
+  done
+  done_before=2
+  echo "test_slurm: task 0 killed midway (2 of ${#order0[@]} sessions done, $hang hanging)"
+else  # a reader that refuses a FIFO: the session failed instead, and the task ended
+  grep -q '"status": "error"' "$out3/rows/$hang.json" || fail "task 0 ended but $hang has no error row"
+  done_before=$((${#order0[@]} - 1))
+  echo "test_slurm: task 0 ended by itself ($hang refused); it is rerun as a failed session"
+fi
+job=$(submit_task0 "$out3/slurm/batch.sbatch")
+wait_for "$timeout_s" "task 0 of $job" every_job_ended "${job}_0"
+expect_states "${job}_0" COMPLETED
+grep -q "$done_before complete already (--resume), $((${#order0[@]} - done_before)) run" \
+  "$out3/slurm/logs/batch-${job}_0.out" || fail "the rerun of task 0: $(cat "$out3/slurm/logs/batch-${job}_0.out")"
+"$kincal" check "$out3/shards/0-of-4.h5" --against "$out/shards/0-of-4.h5" --rtol 0 --atol 0 | tail -1 \
+  | grep -q "1 compared, 0 differ" || fail "shard 0 after the kill and the rerun differs from shard 0 of the array"
+echo "test_slurm: the rerun of task 0 ran the $((${#order0[@]} - done_before)) sessions left; shard 0 equals the array's"
 echo "test_slurm: all passed"
