@@ -2,6 +2,7 @@
 #include <doctest/doctest.h>
 
 #include <filesystem>
+#include <fstream>
 
 #include "kincal/error.hpp"
 #include "kincal/results.hpp"
@@ -44,10 +45,14 @@ TEST_CASE("write and read back a result tree") {
   writeResultFile(path, changed, true);
   CHECK(readResultFile(path).dataset("/g/m")->numbers[4] == 5.5);
 
-  // A failing write (a folder that does not exist) leaves nothing behind.
-  const std::string bad = (dir / "missing" / "r.h5").string();
-  CHECK_THROWS_AS(writeResultFile(bad, root, false), IoError);
-  CHECK(!fs::exists(bad));
-  CHECK(!fs::exists(bad + ".tmp"));
+  // A failing write (under a file, not a folder) leaves nothing behind; missing folders are made.
+  { std::ofstream((dir / "afile").string()) << "x"; }
+  const std::string bad = (dir / "afile" / "r.h5").string();
+  CHECK_THROWS_WITH_AS(writeResultFile(bad, root, false),
+                       (bad + ": " + (dir / "afile").string() + " is a file, not a folder; expected the folder to write in").c_str(),
+                       IoError);
+  writeResultFile((dir / "new" / "sub" / "r.h5").string(), root, false);
+  CHECK(readResultFile((dir / "new" / "sub" / "r.h5").string()).dataset("/g/m")->asMatrix() == m);
+  for (const auto& entry : fs::recursive_directory_iterator(dir)) CHECK(entry.path().extension() != ".tmp");
   fs::remove_all(dir);
 }

@@ -3,12 +3,16 @@
 
 #include <hdf5.h>
 
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <system_error>
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/output_file.hpp"
 
 namespace fs = std::filesystem;
 
@@ -155,18 +159,53 @@ const ResultValue* ResultGroup::attribute(const std::string& path, const std::st
 
 namespace {
 
-herr_t collectError(unsigned n, const H5E_error2_t* e, void* data) {
-  auto* out = static_cast<std::string*>(data);
-  *out += format("%s#%u %s(): %s", out->empty() ? "" : "; ", n, e->func_name ? e->func_name : "?",
-                 e->desc ? e->desc : "?");
+/// One entry of the HDF5 error stack.
+struct StackEntry {
+  std::string func, desc;
+};
+
+herr_t collectError(unsigned, const H5E_error2_t* e, void* data) {
+  static_cast<std::vector<StackEntry>*>(data)->push_back(
+      {e->func_name ? e->func_name : "?", e->desc ? e->desc : "?"});
   return 0;
 }
 
-std::string errorStack() {
-  std::string out;
-  H5Ewalk2(H5E_DEFAULT, H5E_WALK_DOWNWARD, collectError, &out);
+/// What HDF5's error stack says, the cause first: `cause` is what a user can act on (from the
+/// system error deepest in the stack: "permission denied", "file too large", or "another process
+/// holds the file lock"), `stack` the whole stack for the record. Clears the stack.
+struct Hdf5Failure {
+  std::string cause, stack;
+};
+
+Hdf5Failure hdf5Failure() {
+  std::vector<StackEntry> entries;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_DOWNWARD, collectError, &entries);
   H5Eclear2(H5E_DEFAULT);
-  return out.empty() ? "no HDF5 error stack" : out;
+  Hdf5Failure out;
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    std::string desc = entries[i].desc;
+    for (char& ch : desc) {
+      if (ch == '\n') ch = ' ';
+    }
+    out.stack += format("%s#%zu %s(): %s", i == 0 ? "" : "; ", i, entries[i].func.c_str(), desc.c_str());
+  }
+  if (entries.empty()) out.stack = "no HDF5 error stack";
+  // The deepest entry that names a system error carries the cause.
+  for (auto it = entries.rbegin(); it != entries.rend() && out.cause.empty(); ++it) {
+    const std::string& desc = it->desc;
+    const bool lock = desc.find("unable to lock") != std::string::npos;
+    const std::size_t at = desc.find("errno = ");
+    int err = 0;
+    if (at != std::string::npos) err = std::atoi(desc.c_str() + at + 8);
+    if (lock && (err == EWOULDBLOCK || err == EAGAIN || err == 0)) {
+      out.cause = "another process holds the file lock (HDF5 file locking; hint: wait until it has finished)";
+    } else if (err > 0) {
+      std::string text = std::strerror(err);
+      if (!text.empty() && text[0] >= 'A' && text[0] <= 'Z') text[0] = static_cast<char>(text[0] - 'A' + 'a');
+      out.cause = lock ? "cannot lock the file: " + text : text;
+    }
+  }
+  return out;
 }
 
 class Handle {
@@ -208,9 +247,11 @@ class Handle {
 /// Errors name the file and the object.
 struct Context {
   std::string file;
+  /// `file: cause: object: what (HDF5: stack)`, the cause left out when the stack names none.
   [[noreturn]] void fail(const std::string& object, const std::string& what) const {
-    throw IoError(format("%s: %s: %s (HDF5: %s)", file.c_str(), object.c_str(), what.c_str(),
-                         errorStack().c_str()));
+    const Hdf5Failure f = hdf5Failure();
+    throw IoError(format("%s: %s%s: %s (HDF5: %s)", file.c_str(), f.cause.empty() ? "" : (f.cause + ": ").c_str(),
+                         object.c_str(), what.c_str(), f.stack.c_str()));
   }
   hid_t check(hid_t id, const std::string& object, const char* what) const {
     if (id < 0) fail(object, what);
@@ -417,27 +458,41 @@ void readGroup(const Context& c, hid_t g, const std::string& path, ResultGroup& 
 
 }  // namespace
 
-void writeResultFile(const std::string& path, const ResultGroup& root, bool force) {
+namespace {
+
+/// The file image of `root`, built in memory by HDF5's core driver (no backing store): HDF5 never
+/// writes to disk, so a full disk or a file size limit is an error of the plain write that
+/// follows, and every handle closes without I/O. Handles close innermost first (attributes,
+/// datasets, groups, then the file, then its property list) on every path, exceptions included.
+std::vector<char> resultImage(const std::string& path, const ResultGroup& root) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  std::error_code ec;
-  if (fs::exists(path, ec) && !force) {
-    throw IoError(path + ": exists already; expected a new file (hint: --force to overwrite)");
-  }
-  const std::string tmp = path + ".tmp";
   const Context c{path};
-  try {
-    Handle file(c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), "/",
-                        "cannot create the file"),
-                H5Fclose);
-    writeGroup(c, file.get(), "", root);
-    c.check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "/", "cannot flush", 0);
-    c.check(file.close(), "/", "cannot close the file", 0);
-    fs::rename(tmp, path, ec);
-    if (ec) throw IoError(path + ": cannot rename from " + tmp + ": " + ec.message());
-  } catch (...) {
-    fs::remove(tmp, ec);
-    throw;
-  }
+  const Handle fapl(c.check(H5Pcreate(H5P_FILE_ACCESS), "/", "cannot create a file access list"), H5Pclose);
+  c.check(H5Pset_fapl_core(fapl.get(), 1 << 20, 0), "/", "cannot select the in-memory driver", 0);
+  c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "/", "cannot set the close degree", 0);
+  Handle file(c.check(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), "/", "cannot create the file"),
+              H5Fclose);
+  writeGroup(c, file.get(), "", root);
+  c.check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "/", "cannot flush", 0);
+  const ssize_t size = H5Fget_file_image(file.get(), nullptr, 0);
+  if (size < 0) c.fail("/", "cannot get the file image's size");
+  std::vector<char> image(static_cast<std::size_t>(size));
+  if (H5Fget_file_image(file.get(), image.data(), image.size()) != size) c.fail("/", "cannot get the file image");
+  c.check(file.close(), "/", "cannot close the file", 0);
+  return image;
+}
+
+}  // namespace
+
+void writeResultFile(OutputFile& out, const ResultGroup& root) {
+  const std::vector<char> image = resultImage(out.path(), root);
+  out.write(image.data(), image.size());
+  out.commit();
+}
+
+void writeResultFile(const std::string& path, const ResultGroup& root, bool force) {
+  OutputFile out(path, force);
+  writeResultFile(out, root);
 }
 
 ResultGroup readResultFile(const std::string& path) {

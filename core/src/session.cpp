@@ -7,6 +7,7 @@
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/output_file.hpp"
 
 using nlohmann::json;
 
@@ -413,6 +414,7 @@ json sessionToJson(const Session& s) {
 std::string readFileBytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path + ": cannot open for reading");
+  noteInput(path);  // an output of this run may never be this file
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) throw IoError(path + ": read failed");

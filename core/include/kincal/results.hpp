@@ -60,10 +60,18 @@ struct ResultGroup {
   const ResultValue* attribute(const std::string& path, const std::string& name) const;
 };
 
-/// Writes `root` to `path` as HDF5: to `path.tmp` first, renamed on success; the temporary is
-/// removed on failure. An existing `path` is an IoError unless `force`. Every HDF5 call is
-/// checked; failures throw IoError naming the file, the object path and the HDF5 error stack.
+class OutputFile;
+
+/// Writes `root` to `path` as HDF5 through an OutputFile (kincal/output_file.hpp: a unique
+/// temporary in the target's folder, moved into place on success and removed on failure or on a
+/// signal; an existing `path` only with `force`, and only a regular file that is no input of the
+/// run). The file is built in memory by HDF5's core driver and written with plain writes. Throws
+/// IoError naming the file with the cause first (`permission denied`, `file too large`), then
+/// the object path and the HDF5 error stack.
 void writeResultFile(const std::string& path, const ResultGroup& root, bool force);
+
+/// The same into an OutputFile made (and so checked) before the work; commits it.
+void writeResultFile(OutputFile& out, const ResultGroup& root);
 
 /// Reads an HDF5 file (groups, datasets, attributes of numbers and strings) into a tree. Throws
 /// IoError naming the file, the object and the HDF5 error stack.

@@ -17,6 +17,7 @@
 #include "kincal/config.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/output_file.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
@@ -217,8 +218,6 @@ int compareCommand(const Args& args) {
     for (std::size_t r = 0; r < runs.size(); ++r) {
       root.groups["runs"].groups[format("%02zu_%s", r, solvers[r].plugin.c_str())] = resultTree(runs[r]);
     }
-    const fs::path parent = fs::path(output).parent_path();
-    if (!parent.empty()) fs::create_directories(parent);
     writeResultFile(output, root, vm.count("force") > 0);
     std::cout << "wrote " << output << "\n";
   }
@@ -327,7 +326,7 @@ int batchCommand(const Args& args) {
       }
     }
   }
-  fs::create_directories(out_dir);
+  prepareOutputFolder(out_dir.string());
   if (sharded) {
     json ids = json::array();
     for (const auto& s : all) ids.push_back(s.id);

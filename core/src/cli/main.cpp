@@ -1,6 +1,9 @@
 // kincal: the command-line front end.
 #include <boost/program_options/errors.hpp>
 #include <cstdio>
+#include <filesystem>
+#include <ios>
+#include <new>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -8,6 +11,7 @@
 
 #include "commands.hpp"
 #include "kincal/error.hpp"
+#include "kincal/output_file.hpp"
 
 namespace {
 
@@ -58,13 +62,16 @@ void printHelp(std::ostream& out) {
     const std::string name = c.name;
     out << "  " << name << std::string(name.size() < 13 ? 13 - name.size() : 1, ' ') << c.summary << "\n";
   }
-  out << "\nexit codes: 0 success, 2 bad usage or input, 3 not identifiable or not converged\n"
+  out << "\nexit codes: 0 success, 1 an internal error (a defect; check: the files differ), 2 bad usage or input\n"
+      << "(a file that cannot be read or written included), 3 not identifiable or not converged,\n"
+      << "130/143/129 interrupted by SIGINT/SIGTERM/SIGHUP (temporary files removed, nothing written)\n"
       << "plugins are searched in the build's plugin folder, then KINCAL_PLUGIN_PATH (colon-separated)\n";
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  kincal::installOutputSignalHandlers();
   std::vector<std::string> args(argv + 1, argv + argc);
   if (args.empty()) {
     printHelp(std::cerr);
@@ -99,8 +106,21 @@ int main(int argc, char** argv) {
     } catch (const nlohmann::json::exception& e) {
       std::cerr << "kincal " << c.name << ": " << e.what() << "\n";
       return kincal::cli::kExitBadInput;
+    } catch (const std::filesystem::filesystem_error& e) {
+      // A file or folder that cannot be read or written is bad input, not a defect.
+      std::cerr << "kincal " << c.name << ": " << e.what() << "\n";
+      return kincal::cli::kExitBadInput;
+    } catch (const std::ios_base::failure& e) {
+      std::cerr << "kincal " << c.name << ": cannot read or write a file: " << e.what() << "\n";
+      return kincal::cli::kExitBadInput;
+    } catch (const std::bad_alloc&) {
+      std::cerr << "kincal " << c.name << ": out of memory (the input asks for more memory than there is)\n";
+      return kincal::cli::kExitBadInput;
     } catch (const std::exception& e) {
       std::cerr << "kincal " << c.name << ": internal error: " << e.what() << "\n";
+      return 1;
+    } catch (...) {
+      std::cerr << "kincal " << c.name << ": internal error: an exception of unknown type\n";
       return 1;
     }
   }

@@ -7,11 +7,13 @@
 #include <functional>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "commands.hpp"
 #include "kincal/config.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/output_file.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
@@ -50,18 +52,20 @@ int runCommand(const Args& args) {
   if (output.empty() && doc.is_object() && doc.contains("output") && doc["output"].is_string())
     output = doc["output"].get<std::string>();
   const bool force = vm.count("force") > 0;
-  // Refuse before the work, not after it.
-  if (!output.empty() && fs::exists(output) && !force) {
-    throw IoError(output + ": exists already; expected a new file (hint: --force to overwrite)");
-  }
+  // The output is checked before the work, not after it (the config has been read, so an output
+  // that is the config is refused now; the session and its recording are checked again when the
+  // result is moved into place).
+  const json* session = doc.is_object() && doc.contains("sensor") && doc["sensor"].is_object() &&
+                                doc["sensor"].contains("session") && doc["sensor"]["session"].is_string()
+                            ? &doc["sensor"]["session"]
+                            : nullptr;
+  if (session) noteInput(session->get<std::string>());
+  std::optional<OutputFile> out;
+  if (!output.empty()) out.emplace(output, force);
   PluginRegistry registry;
   registry.scanDefault();
   const RunResult run = runPipeline(doc, config_path, registry);
-  if (!output.empty()) {
-    const fs::path parent = fs::path(output).parent_path();
-    if (!parent.empty()) fs::create_directories(parent);
-    writeResultFile(output, resultTree(run), force);
-  }
+  if (out) writeResultFile(*out, resultTree(run));
   if (!vm.count("quiet")) {
     std::cout << runSummary(run);
     if (!output.empty()) std::cout << "wrote " << output << "\n";

@@ -4,6 +4,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <iterator>
+#include <memory>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
@@ -11,6 +13,7 @@
 #include "kincal/format.hpp"
 #include "kincal/lvm.hpp"
 #include "kincal/model_plugin.hpp"
+#include "kincal/output_file.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/sensor_plugin.hpp"
 #include "kincal/session.hpp"
@@ -23,18 +26,12 @@ namespace kincal::cli {
 
 namespace {
 
-void writeFile(const fs::path& path, const std::string& bytes) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw IoError(path.string() + ": cannot open for writing");
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.close();
-    if (!out) throw IoError(path.string() + ": write failed");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw IoError(path.string() + ": cannot rename from " + tmp.string() + ": " + ec.message());
+/// Whether `path` holds exactly `bytes` (read to compare, not as an input of the run).
+bool holds(const fs::path& path, const std::string& bytes) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  std::string have((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return !in.bad() && have == bytes;
 }
 
 const char* const kSimulateUsage = "kincal simulate CONFIG -o DIR [--force] [--only ID]... [--plugin-dir DIR]...";
@@ -142,25 +139,33 @@ int simulateCommand(const Args& args) {
     if (!fs::exists(dir / "session.json") || vm.count("force")) continue;
     for (const auto& f : s.files) {
       const fs::path path = dir / f.name;
-      if (!fs::exists(path) || readFileBytes(path.string()) != f.bytes) {
+      if (!holds(path, f.bytes)) {
         throw IoError((dir / "session.json").string() + ": exists already with other content (" + f.name +
                       " differs; hint: --force overwrites it)");
       }
     }
   }
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) throw IoError(out_dir.string() + ": cannot create the folder: " + ec.message());
+  // Every target is checked before anything is written (a folder, FIFO or input in the way
+  // refuses the whole simulation).
+  std::vector<std::vector<std::unique_ptr<OutputFile>>> outputs;
+  for (const auto& s : sessions) {
+    outputs.emplace_back();
+    for (const auto& f : s.files) outputs.back().push_back(std::make_unique<OutputFile>((out_dir / s.name / f.name).string(), true));
+  }
+  std::unique_ptr<OutputFile> manifest_output;
+  if (only.empty()) manifest_output = std::make_unique<OutputFile>((out_dir / "dataset.json").string(), true);
+  prepareOutputFolder(out_dir.string());
   json manifest = {{"schema_version", kSessionSchemaVersion}, {"generated_by", "kincal simulate"},
                    {"config", fs::path(config_path).filename().string()}, {"sessions", json::array()}};
-  for (const auto& s : sessions) {
+  for (std::size_t k = 0; k < sessions.size(); ++k) {
+    const SimulatedSession& s = sessions[k];
     const fs::path dir = out_dir / s.name;
-    fs::create_directories(dir, ec);
-    if (ec) throw IoError(dir.string() + ": cannot create the folder: " + ec.message());
+    prepareOutputFolder(dir.string());
     std::size_t bytes = 0;
-    for (const auto& f : s.files) {
-      writeFile(dir / f.name, f.bytes);
-      bytes += f.bytes.size();
+    for (std::size_t j = 0; j < s.files.size(); ++j) {
+      outputs[k][j]->write(s.files[j].bytes.data(), s.files[j].bytes.size());
+      outputs[k][j]->commit();
+      bytes += s.files[j].bytes.size();
     }
     manifest["sessions"].push_back(s.name + "/session.json");
     std::cout << format("%s: profile %s, %s samples over %.2f s, %s touches, impact %.1f m/s, %zu files, %.1f kB -> %s\n",
@@ -170,7 +175,11 @@ int simulateCommand(const Args& args) {
                         s.summary.value("impact_speed_mps", 0.0), s.files.size(), static_cast<double>(bytes) / 1000.0,
                         dir.string().c_str());
   }
-  if (only.empty()) writeFile(out_dir / "dataset.json", manifest.dump(2) + "\n");
+  if (manifest_output) {
+    const std::string text = manifest.dump(2) + "\n";
+    manifest_output->write(text.data(), text.size());
+    manifest_output->commit();
+  }
   return kExitOk;
 }
 
