@@ -54,3 +54,7 @@ set_tests_properties(test_install PROPERTIES ENVIRONMENT "KINCAL_PLUGIN_PATH=" R
 # The bad-input suite: one row per case in tests/cli/bad_input/cases_*.py.
 add_test(NAME test_bad_input COMMAND ${KINCAL_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_bad_input.py
          $<TARGET_FILE:kincal_cli> ${CMAKE_SOURCE_DIR})
+
+# Output files under concurrency, signals, a file size limit and a held HDF5 lock.
+add_test(NAME test_output_safety COMMAND ${KINCAL_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_output_safety.py
+         $<TARGET_FILE:kincal_cli> ${CMAKE_SOURCE_DIR})
