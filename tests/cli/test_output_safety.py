@@ -8,7 +8,8 @@
   - a file size limit during the write: exit 2, the cause first ("file too large"), the temporary
     removed, no crash at exit;
   - a result file another process holds open for writing: `inspect` says that another process
-    holds the file lock, first.
+    holds the file lock, first;
+  - a folder the user may not write in: "permission denied" first, before any work.
 Run: python3 test_output_safety.py KINCAL SOURCE."""
 import fcntl
 import glob
@@ -187,5 +188,28 @@ check(p.returncode == 2, f"locked file: exit {p.returncode}: {p.stderr!r}")
 check(p.stderr.startswith(f"kincal inspect: {held}: another process holds the file lock"),
       f"locked file: the cause first: {p.stderr!r}")
 print(f"ok   locked file: {p.stderr.strip()[:100]}")
+
+
+# --- a folder this user may not write in: refused before the work, the cause first -----------------
+
+folder = clitest.scratch("kincal-perm-")
+os.chmod(folder, 0o755)
+cfg = demo_config(folder)
+readonly = os.path.join(folder, "ro")
+os.makedirs(readonly)
+os.chmod(readonly, 0o555)
+as_user = []
+if os.geteuid() == 0:  # root writes anywhere: run as nobody
+    as_user = [shutil.which("setpriv"), "--reuid=65534", "--regid=65534", "--clear-groups"]
+if as_user and as_user[0] is None:
+    print("skip read-only folder: running as root without setpriv")
+else:
+    out = os.path.join(readonly, "out.h5")
+    p = subprocess.run([*as_user, KINCAL, "run", cfg, "-o", out, "-q"], capture_output=True, text=True,
+                       timeout=TIMEOUT)
+    check(p.returncode == 2 and p.stderr == f"kincal run: {out}: permission denied: cannot write in the folder "
+          f"{readonly}\n", f"read-only folder: exit {p.returncode}: {p.stderr!r}")
+    check(os.listdir(readonly) == [], f"read-only folder: {os.listdir(readonly)}")
+    print(f"ok   read-only folder: {p.stderr.strip()}")
 
 clitest.finish()
