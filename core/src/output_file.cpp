@@ -54,11 +54,18 @@ std::map<std::pair<dev_t, ino_t>, std::string>& inputs() {
   return m;
 }
 
-/// The noted input that is the file `st` describes, or "".
+/// The noted input that is the file `st` describes, or "". An input whose name no longer leads
+/// to that file (removed, replaced) is forgotten: its inode may have been reused since.
 std::string inputOf(const struct stat& st) {
   std::lock_guard<std::mutex> lock(g_inputs_mutex);
   const auto it = inputs().find({st.st_dev, st.st_ino});
-  return it == inputs().end() ? std::string() : it->second;
+  if (it == inputs().end()) return std::string();
+  struct stat now {};
+  if (::stat(it->second.c_str(), &now) != 0 || now.st_dev != st.st_dev || now.st_ino != st.st_ino) {
+    inputs().erase(it);
+    return std::string();
+  }
+  return it->second;
 }
 
 void refuseInput(const std::string& path, const struct stat& st) {
