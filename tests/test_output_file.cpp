@@ -1,6 +1,7 @@
 // Output files: input identity, non-regular targets, unique temporaries, writers racing in one
 // process (the folder lock between threads, as in `kincal batch -j N`).
 #include <doctest/doctest.h>
+#include <hdf5.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -16,6 +17,7 @@
 
 #include "kincal/error.hpp"
 #include "kincal/output_file.hpp"
+#include "kincal/results.hpp"
 
 using namespace kincal;
 namespace fs = std::filesystem;
@@ -176,5 +178,31 @@ TEST_CASE("writers racing to one output end with one complete file and an error 
     CHECK(refused == kWriters - 1);
     CHECK(names(dir) == std::vector<std::string>{"out.bin"});
   }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("an HDF5 failure while the result is built closes every handle and leaves no file") {
+  const fs::path dir = freshFolder("hdf5");
+  const std::string path = (dir / "r.h5").string();
+  ResultGroup root;
+  root.attributes["n"] = ResultValue::integer(1);
+  root.groups["g"].datasets["ok"] = ResultValue::vector(Eigen::Vector3d(1, 2, 3), "mm");
+  // A dataset name with a '/' into a group that does not exist: H5Dcreate2 fails mid-file.
+  root.groups["g"].groups["h"].datasets["missing/x"] = ResultValue::vector(Eigen::Vector3d(4, 5, 6), "mm");
+  try {
+    writeResultFile(path, root, false);
+    FAIL("expected an IoError");
+  } catch (const IoError& e) {
+    const std::string what = e.what();
+    CHECK(what.rfind(path + ": ", 0) == 0);
+    CHECK(what.find("/g/h/missing/x: cannot create the dataset (HDF5: #0 H5Dcreate2()") != std::string::npos);
+  }
+  CHECK(H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL) == 0);
+  CHECK(names(dir).empty());
+  // The library is in order: the same tree without the bad name writes and reads back.
+  root.groups["g"].groups.clear();
+  writeResultFile(path, root, false);
+  CHECK(readResultFile(path).dataset("/g/ok")->numbers == std::vector<double>{1, 2, 3});
+  CHECK(H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL) == 0);
   fs::remove_all(dir);
 }
