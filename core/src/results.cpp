@@ -3,6 +3,7 @@
 
 #include <hdf5.h>
 
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -470,7 +471,11 @@ std::vector<char> resultImage(const std::string& path, const ResultGroup& root) 
   const Handle fapl(c.check(H5Pcreate(H5P_FILE_ACCESS), "/", "cannot create a file access list"), H5Pclose);
   c.check(H5Pset_fapl_core(fapl.get(), 1 << 20, 0), "/", "cannot select the in-memory driver", 0);
   c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "/", "cannot set the close degree", 0);
-  Handle file(c.check(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), "/", "cannot create the file"),
+  // The in-memory file's name only has to differ from every other file open in the library (two
+  // threads may build results of one name).
+  static std::atomic<unsigned long long> serial{0};
+  const std::string name = format("%s (in memory, %llu)", path.c_str(), ++serial);
+  Handle file(c.check(H5Fcreate(name.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), "/", "cannot create the file"),
               H5Fclose);
   writeGroup(c, file.get(), "", root);
   c.check(H5Fflush(file.get(), H5F_SCOPE_GLOBAL), "/", "cannot flush", 0);
