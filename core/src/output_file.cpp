@@ -207,6 +207,7 @@ void OutputFile::discard() noexcept {
 }
 
 void OutputFile::fail(const std::string& message) {
+  failed_ = true;
   discard();
   throw IoError(message);
 }
@@ -242,6 +243,7 @@ void OutputFile::create() {
 
 void OutputFile::write(const char* data, std::size_t size) {
   if (committed_) throw IoError(path_ + ": written already");
+  if (failed_) throw IoError(path_ + ": an earlier write failed; nothing is written");
   if (fd_ < 0) create();
   while (size > 0) {
     const ssize_t n = ::write(fd_, data, size);
@@ -256,6 +258,7 @@ void OutputFile::write(const char* data, std::size_t size) {
 
 void OutputFile::commit() {
   if (committed_) throw IoError(path_ + ": written already");
+  if (failed_) throw IoError(path_ + ": an earlier write failed; nothing is written");
   if (fd_ < 0) create();
   const int closed = ::close(fd_);
   fd_ = -1;

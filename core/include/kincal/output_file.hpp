@@ -66,6 +66,7 @@ class OutputFile {
   int fd_ = -1;
   int slot_ = -1;  ///< the temporary's entry in the signal handler's list
   bool committed_ = false;
+  bool failed_ = false;  ///< a write or the commit failed: the temporary is gone for good
 };
 
 /// Writes `bytes` to `path` through an OutputFile.
