@@ -10,6 +10,7 @@
 #include <iostream>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <thread>
 
 #include "batch_support.hpp"
@@ -106,9 +107,8 @@ int compareCommand(const Args& args) {
   json base = loadRunConfig(config_path, vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{});
   const std::vector<SolverSpec> solvers = parseSolvers(vm["solvers"].as<std::string>());
   const std::string output = vm.count("output") ? vm["output"].as<std::string>() : "";
-  if (!output.empty() && fs::exists(output) && !vm.count("force")) {
-    throw IoError(output + ": exists already; expected a new file (hint: --force to overwrite)");
-  }
+  std::optional<OutputFile> out;  // checked now, before the work
+  if (!output.empty()) out.emplace(output, vm.count("force") > 0);
   PluginRegistry registry;
   registry.scanDefault();
   std::vector<RunResult> runs;
@@ -218,7 +218,7 @@ int compareCommand(const Args& args) {
     for (std::size_t r = 0; r < runs.size(); ++r) {
       root.groups["runs"].groups[format("%02zu_%s", r, solvers[r].plugin.c_str())] = resultTree(runs[r]);
     }
-    writeResultFile(output, root, vm.count("force") > 0);
+    writeResultFile(*out, root);
     std::cout << "wrote " << output << "\n";
   }
   for (const auto c : converged) {

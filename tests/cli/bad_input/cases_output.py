@@ -76,6 +76,9 @@ CASES = [
     # the other writers
     Case("compare: -o under a file", ["compare", "{d}/cfg.json", "--solvers", "ceres_lm", "-o", "{d}/afile/c.h5"],
          2, "afile is a file, not a folder", files=with_files(afile="x\n")),
+    Case("compare: -o is the config (--force)",
+         ["compare", "{d}/cfg.json", "--solvers", "ceres_lm", "-o", "{d}/cfg.json", "--force"], 2,
+         "cfg.json: is the same file as the input", files=RUN),
     Case("batch: -o names a file", ["batch", "{d}/ds", "-o", "{d}/afile"], 2,
          "afile: is a file, not a folder; expected the folder to write the results in",
          files={"ds/s02": session(), "afile": "x\n"}),
