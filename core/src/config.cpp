@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
+#include "kincal/checked.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/session.hpp"
 
 using nlohmann::json;
@@ -12,6 +15,9 @@ using nlohmann::json;
 namespace kincal {
 
 namespace {
+
+/// The largest count a config may ask for (passes, iterations, touches).
+constexpr long long kMaxCount = 1000000;
 
 std::string join(const std::vector<std::string>& items) {
   std::string out;
@@ -63,13 +69,28 @@ class Reader {
     }
     return j[key].get<double>();
   }
-  int integer(const json& j, const std::string& ptr, const std::string& key, int fallback) {
+  /// An integer in [min, max], checked before it is narrowed (kincal/checked.hpp).
+  long long integer(const json& j, const std::string& ptr, const std::string& key, long long fallback,
+                    long long min = std::numeric_limits<int>::min(), long long max = std::numeric_limits<int>::max()) {
     if (!j.contains(key)) return fallback;
-    if (!j[key].is_number_integer()) {
-      fail(ptr + "/" + key, "expected an integer, got " + shown(j[key]));
+    long long v = 0;
+    const std::string problem = integerProblem(j[key], min, max, v);
+    if (!problem.empty()) {
+      fail(ptr + "/" + key, problem);
       return fallback;
     }
-    return j[key].get<int>();
+    return v;
+  }
+  /// A physical quantity in its documented range (kincal/checked.hpp).
+  double quantity(const json& j, const std::string& ptr, const std::string& key, const Quantity& q, double fallback) {
+    if (!j.contains(key)) return fallback;
+    double v = 0;
+    const std::string problem = numberProblem(j[key], q, v);
+    if (!problem.empty()) {
+      fail(ptr + "/" + key, problem);
+      return fallback;
+    }
+    return v;
   }
   bool boolean(const json& j, const std::string& ptr, const std::string& key, bool fallback) {
     if (!j.contains(key)) return fallback;
@@ -104,11 +125,13 @@ class Reader {
       return out;
     }
     for (std::size_t i = 0; i < j[key].size(); ++i) {
-      if (!j[key][i].is_number_integer()) {
-        fail(format("%s/%s/%zu", ptr.c_str(), key.c_str(), i),
-             "expected an integer, got " + shown(j[key][i]));
+      long long v = 0;
+      const std::string problem =
+          integerProblem(j[key][i], std::numeric_limits<int>::min(), std::numeric_limits<int>::max(), v);
+      if (!problem.empty()) {
+        fail(format("%s/%s/%zu", ptr.c_str(), key.c_str(), i), problem);
       } else {
-        out.push_back(j[key][i].get<int>());
+        out.push_back(static_cast<int>(v));
       }
     }
     return out;
@@ -142,13 +165,12 @@ void readNoise(Reader& r, const json& j, const std::string& ptr, NoiseModel& noi
                 {"position_sigma_mm", "angle_sigma_rad", "angle_sigma_floor_rad", "errors_in_variables",
                  "weight_touches"}))
     return;
-  noise.position_sigma_mm = r.number(n, at, "position_sigma_mm", noise.position_sigma_mm);
+  noise.position_sigma_mm = r.quantity(n, at, "position_sigma_mm", kSigmaMm, noise.position_sigma_mm);
   noise.angle_sigma_rad = r.number(n, at, "angle_sigma_rad", noise.angle_sigma_rad);
   noise.angle_sigma_floor_rad = r.number(n, at, "angle_sigma_floor_rad", noise.angle_sigma_floor_rad);
   if (noise.angle_sigma_floor_rad < 0) r.fail(at + "/angle_sigma_floor_rad", "expected a number >= 0");
   noise.errors_in_variables = r.boolean(n, at, "errors_in_variables", noise.errors_in_variables);
   noise.weight_touches = r.boolean(n, at, "weight_touches", noise.weight_touches);
-  if (noise.position_sigma_mm < 0) r.fail(at + "/position_sigma_mm", "expected a number >= 0");
   if (noise.angle_sigma_rad < 0) r.fail(at + "/angle_sigma_rad", "expected a number >= 0");
 }
 
@@ -159,7 +181,7 @@ void readPrior(Reader& r, const json& j, const std::string& ptr, PriorOptions& p
   if (!r.object(p, at, {"enabled", "stature_mm", "club_mm", "sigma_scale"})) return;
   prior.enabled = r.boolean(p, at, "enabled", true);
   prior.stature_mm = r.number(p, at, "stature_mm", prior.stature_mm);
-  prior.club_mm = r.number(p, at, "club_mm", prior.club_mm);
+  prior.club_mm = r.quantity(p, at, "club_mm", kPositionMm, prior.club_mm);
   prior.sigma_scale = r.number(p, at, "sigma_scale", prior.sigma_scale);
   if (prior.enabled && !(prior.stature_mm >= 1000 && prior.stature_mm <= 2500)) {
     r.fail(at + "/stature_mm", format("expected 1000..2500 mm, got %g", prior.stature_mm));
@@ -207,10 +229,12 @@ IdentifyOptions readIdentify(Reader& r, const json& j, const KnownPlugins& known
   }
   o.touches = r.strings(j, at, "touches");
   o.free = r.strings(j, at, "free");
-  o.passes = r.integer(j, at, "passes", o.passes);
-  if (o.passes < 0) r.fail(at + "/passes", format("expected 0 (until converged) or more, got %d", o.passes));
-  o.max_passes = r.integer(j, at, "max_passes", o.max_passes);
-  if (o.max_passes < 1) r.fail(at + "/max_passes", format("expected 1 or more, got %d", o.max_passes));
+  if (j.contains("free") && j["free"].is_array() && j["free"].empty()) {
+    r.fail(at + "/free", "frees nothing; expected the names of the lengths to identify (hint: leave the key out to "
+                         "identify every length of the model)");
+  }
+  o.passes = static_cast<int>(r.integer(j, at, "passes", o.passes, 0, kMaxCount));
+  o.max_passes = static_cast<int>(r.integer(j, at, "max_passes", o.max_passes, 1, kMaxCount));
   o.pass_tolerance_mm = r.number(j, at, "pass_tolerance_mm", o.pass_tolerance_mm);
   if (!(o.pass_tolerance_mm > 0)) r.fail(at + "/pass_tolerance_mm", "expected a number > 0");
   if (j.contains("initial")) {
@@ -229,16 +253,18 @@ IdentifyOptions readIdentify(Reader& r, const json& j, const KnownPlugins& known
                "unknown initial guess source \"" + source + "\"; expected defaults, config, stature");
       }
       o.initial.stature_mm = r.number(i, ia, "stature_mm", o.initial.stature_mm);
-      o.initial.club_mm = r.number(i, ia, "club_mm", o.initial.club_mm);
+      o.initial.club_mm = r.quantity(i, ia, "club_mm", kPositionMm, o.initial.club_mm);
       if (i.contains("values_mm")) {
         if (!i["values_mm"].is_object()) {
           r.fail(ia + "/values_mm", "expected an object {name: mm}, got " + shown(i["values_mm"]));
         } else {
           for (const auto& item : i["values_mm"].items()) {
-            if (!item.value().is_number()) {
-              r.fail(ia + "/values_mm/" + item.key(), "expected a number (mm), got " + shown(item.value()));
+            double v = 0;
+            const std::string problem = numberProblem(item.value(), kPositionMm, v);
+            if (!problem.empty()) {
+              r.fail(ia + "/values_mm/" + item.key(), problem);
             } else {
-              o.initial.values_mm[item.key()] = item.value().get<double>();
+              o.initial.values_mm[item.key()] = v;
             }
           }
         }
@@ -309,7 +335,7 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
       c.tilt_prior_sigma_rad = r.number(sj, sp, "tilt_prior_sigma_rad", c.tilt_prior_sigma_rad);
       c.zero_returns = r.boolean(sj, sp, "zero_returns", c.zero_returns);
       c.zero_return_sigma_rad = r.number(sj, sp, "zero_return_sigma_rad", c.zero_return_sigma_rad);
-      c.max_iterations = r.integer(sj, sp, "max_iterations", c.max_iterations);
+      c.max_iterations = static_cast<int>(r.integer(sj, sp, "max_iterations", c.max_iterations, 1, kMaxCount));
       c.tolerance = r.number(sj, sp, "tolerance", c.tolerance);
       c.observability_threshold = r.number(sj, sp, "observability_threshold", c.observability_threshold);
       auto nonNegative = [&](double v, const char* key) {
@@ -322,15 +348,13 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
       nonNegative(c.observability_threshold, "observability_threshold");
       if (!(c.zero_return_sigma_rad > 0)) r.fail(sp + "/zero_return_sigma_rad", format("expected a number > 0, got %g", c.zero_return_sigma_rad));
       if (!(c.tolerance > 0)) r.fail(sp + "/tolerance", format("expected a number > 0, got %g", c.tolerance));
-      if (c.max_iterations < 1) r.fail(sp + "/max_iterations", format("expected 1 or more, got %d", c.max_iterations));
     }
   }
   o.touches = r.strings(j, at, "touches");
   o.free = r.strings(j, at, "free");
   o.joint_offsets = r.integers(j, at, "joint_offsets");
   o.joint_scales = r.integers(j, at, "joint_scales");
-  o.min_touches = r.integer(j, at, "min_touches", o.min_touches);
-  if (o.min_touches < 1) r.fail(at + "/min_touches", format("expected 1 or more, got %d", o.min_touches));
+  o.min_touches = static_cast<int>(r.integer(j, at, "min_touches", o.min_touches, 1, kMaxCount));
   readPrior(r, j, at, o.prior);
   readNoise(r, j, at, o.noise);
   readLoss(r, j, at, o.loss);
@@ -392,11 +416,12 @@ RunConfig parseRunConfig(const json& doc, const KnownPlugins& known,
                 {"schema_version", "notes", "plugin_dirs", "model", "sensor", "solver", "identify",
                  "calibrate", "trajectory", "output"}))
     return c;
-  c.schema_version = r.integer(doc, "", "schema_version", kConfigSchemaVersion);
-  if (c.schema_version != kConfigSchemaVersion) {
-    r.fail("/schema_version",
-           format("unsupported version %d; expected %d", c.schema_version, kConfigSchemaVersion));
+  const long long version = r.integer(doc, "", "schema_version", kConfigSchemaVersion,
+                                      std::numeric_limits<long long>::min(), std::numeric_limits<long long>::max());
+  if (version != kConfigSchemaVersion) {
+    r.fail("/schema_version", format("unsupported version %lld; expected %d", version, kConfigSchemaVersion));
   }
+  c.schema_version = kConfigSchemaVersion;
   r.string(doc, "", "notes", "");
   c.plugin_dirs = r.strings(doc, "", "plugin_dirs");
   if (!doc.contains("model")) {
@@ -518,14 +543,7 @@ void throwConfigProblems(const std::string& where, const std::vector<std::string
   throw ConfigError(out);
 }
 
-json readConfigFile(const std::string& path) {
-  const std::string bytes = readFileBytes(path);
-  try {
-    return json::parse(bytes);
-  } catch (const json::parse_error& e) {
-    throw ConfigError(path + ": not valid JSON: " + e.what());
-  }
-}
+json readConfigFile(const std::string& path) { return readJsonFile(path, "a run config"); }
 
 void applyConfigOverride(json& doc, const std::string& assignment) {
   const std::size_t eq = assignment.find('=');
@@ -534,8 +552,8 @@ void applyConfigOverride(json& doc, const std::string& assignment) {
   }
   const std::string pointer = assignment.substr(0, eq);
   const std::string text = assignment.substr(eq + 1);
-  json value = json::parse(text, nullptr, false);
-  if (value.is_discarded()) value = text;
+  // Not JSON: taken as a string. JSON: read by the bounded parser (nesting limit, pointer in errors).
+  const json value = json::accept(text) ? parseJsonText(text, "--set " + pointer) : json(text);
   try {
     doc[json::json_pointer(pointer)] = value;
   } catch (const json::exception& e) {

@@ -19,6 +19,7 @@
 #include <utility>
 
 #include "kincal/error.hpp"
+#include "kincal/input_file.hpp"
 
 namespace kincal {
 namespace {
@@ -1345,28 +1346,7 @@ class TableParser {
 };
 
 std::string readWholeFile(const std::string& path) {
-  errno = 0;
-  std::FILE* file = std::fopen(path.c_str(), "rb");
-  if (file == nullptr) {
-    const int error = errno;
-    throw IoError(path + ": cannot open the file; expected a readable file, got \"" +
-                  std::strerror(error) + "\" (hint: check the path and the permissions)");
-  }
-  std::string text;
-  char buffer[1 << 16];
-  while (true) {
-    const std::size_t count = std::fread(buffer, 1, sizeof buffer, file);
-    text.append(buffer, count);
-    if (count < sizeof buffer) break;
-  }
-  const bool failed = std::ferror(file) != 0;
-  const int error = errno;
-  std::fclose(file);
-  if (failed) {
-    throw IoError(path + ": cannot read the file; expected a readable file, got \"" +
-                  std::strerror(error) + "\"");
-  }
-  return text;
+  return readInputFile(path);  // regular files only, within the input size limit
 }
 
 void appendJsonString(std::string& out, std::string_view raw) {

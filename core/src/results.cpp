@@ -8,12 +8,15 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <algorithm>
 #include <filesystem>
+#include <set>
 #include <system_error>
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
 #include "kincal/output_file.hpp"
+#include "kincal/input_file.hpp"
 
 namespace fs = std::filesystem;
 
@@ -348,7 +351,55 @@ void writeGroup(const Context& c, hid_t g, const std::string& path, const Result
 
 // --- reading
 
-ResultValue readValue(const Context& c, hid_t obj, bool is_attribute, const std::string& object) {
+/// What bounds a read: the groups already read (a file whose links reach a group twice, by a
+/// cycle or a second hard link, is refused), the depth, and the sizes the file may declare.
+struct ReadLimits {
+  std::uint64_t file_bytes = 0;    ///< the file's size
+  std::uint64_t memory_bytes = 0;  ///< the input size limit (kincal/input_file.hpp)
+  std::set<haddr_t> groups;        ///< object addresses of the groups read so far
+};
+
+/// How deep groups may nest in a file kincal reads.
+constexpr int kMaxGroupDepth = 64;
+
+/// Refuses a declared shape before anything is allocated: the values must fit in the file (unless
+/// the dataset is compressed) and in memory within the input size limit.
+void checkDeclaredSize(const Context& c, const ReadLimits& limits, hid_t obj, bool is_attribute, hid_t type,
+                       const std::vector<hsize_t>& dims, const std::string& object) {
+  double count = 1;
+  std::string shape;
+  for (const hsize_t d : dims) {
+    count *= static_cast<double>(d);
+    shape += (shape.empty() ? "" : " x ") + std::to_string(d);
+  }
+  if (dims.empty()) shape = "1";
+  const double element = static_cast<double>(std::max<std::size_t>(H5Tget_size(type), 1));
+  const double stored = count * element;
+  const double in_memory = count * std::max(element, static_cast<double>(sizeof(double)));
+  bool filtered = false;
+  if (!is_attribute) {
+    const hid_t plist = H5Dget_create_plist(obj);
+    if (plist >= 0) {
+      filtered = H5Pget_nfilters(plist) > 0;
+      H5Pclose(plist);
+    }
+  }
+  if (!filtered && stored > static_cast<double>(limits.file_bytes)) {
+    throw IoError(format("%s: %s: declares %s values (%.0f bytes), more than the whole file holds (%llu bytes); "
+                         "expected a dataset the file contains (a damaged or forged file?)",
+                         c.file.c_str(), object.c_str(), shape.c_str(), stored,
+                         static_cast<unsigned long long>(limits.file_bytes)));
+  }
+  if (in_memory > static_cast<double>(limits.memory_bytes)) {
+    throw IoError(format("%s: %s: declares %s values (%.0f bytes to read), more than the input size limit of %llu "
+                         "bytes (hint: set KINCAL_MAX_INPUT_BYTES to raise it)",
+                         c.file.c_str(), object.c_str(), shape.c_str(), in_memory,
+                         static_cast<unsigned long long>(limits.memory_bytes)));
+  }
+}
+
+ResultValue readValue(const Context& c, const ReadLimits& limits, hid_t obj, bool is_attribute,
+                      const std::string& object) {
   ResultValue v;
   Handle type(c.check(is_attribute ? H5Aget_type(obj) : H5Dget_type(obj), object, "cannot get the type"), H5Tclose);
   Handle space(c.check(is_attribute ? H5Aget_space(obj) : H5Dget_space(obj), object, "cannot get the dataspace"),
@@ -357,6 +408,7 @@ ResultValue readValue(const Context& c, hid_t obj, bool is_attribute, const std:
   if (rank < 0) c.fail(object, "cannot get the rank");
   std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
   if (rank > 0) c.check(H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr), object, "cannot get the shape", 0);
+  checkDeclaredSize(c, limits, obj, is_attribute, type.get(), dims, object);
   v.dims.assign(dims.begin(), dims.end());
   const std::size_t n = v.size();
   auto read = [&](hid_t mem, void* buffer) {
@@ -402,6 +454,8 @@ struct IterData {
   std::string path;
   ResultGroup* group;
   std::string error;
+  ReadLimits* limits;
+  int depth;
 };
 
 herr_t readAttributeCb(hid_t owner, const char* name, const H5A_info_t*, void* data) {
@@ -409,7 +463,7 @@ herr_t readAttributeCb(hid_t owner, const char* name, const H5A_info_t*, void* d
   try {
     const std::string object = (d->path.empty() ? "/" : d->path) + " @" + name;
     Handle a(d->c->check(H5Aopen(owner, name, H5P_DEFAULT), object, "cannot open the attribute"), H5Aclose);
-    d->group->attributes[name] = readValue(*d->c, a.get(), true, object);
+    d->group->attributes[name] = readValue(*d->c, *d->limits, a.get(), true, object);
   } catch (const IoError& e) {
     d->error = e.what();
     return -1;
@@ -417,21 +471,36 @@ herr_t readAttributeCb(hid_t owner, const char* name, const H5A_info_t*, void* d
   return 0;
 }
 
-void readGroup(const Context& c, hid_t g, const std::string& path, ResultGroup& group);
+void readGroup(const Context& c, ReadLimits& limits, int depth, hid_t g, const std::string& path, ResultGroup& group);
 
-herr_t readLinkCb(hid_t g, const char* name, const H5L_info_t*, void* data) {
+herr_t readLinkCb(hid_t g, const char* name, const H5L_info_t* info, void* data) {
   auto* d = static_cast<IterData*>(data);
   try {
     const std::string object = d->path + "/" + name;
+    if (info && info->type != H5L_TYPE_HARD && info->type != H5L_TYPE_SOFT) {
+      throw IoError(d->c->file + ": " + object +
+                    ": an external or user-defined link; expected groups and datasets of this file only");
+    }
     Handle o(d->c->check(H5Oopen(g, name, H5P_DEFAULT), object, "cannot open the object"), H5Oclose);
     const H5I_type_t type = H5Iget_type(o.get());
     if (type == H5I_GROUP) {
-      readGroup(*d->c, o.get(), object, d->group->groups[name]);
+      H5O_info_t oinfo;
+      d->c->check(H5Oget_info2(o.get(), &oinfo, H5O_INFO_BASIC), object, "cannot get the object's address", 0);
+      if (!d->limits->groups.insert(oinfo.addr).second) {
+        throw IoError(d->c->file + ": " + object +
+                      ": links to a group read already (a link cycle or a second link to one group); expected a "
+                      "tree of groups");
+      }
+      if (d->depth + 1 > kMaxGroupDepth) {
+        throw IoError(format("%s: %s: groups nested deeper than %d; expected at most %d levels", d->c->file.c_str(),
+                             object.c_str(), kMaxGroupDepth, kMaxGroupDepth));
+      }
+      readGroup(*d->c, *d->limits, d->depth + 1, o.get(), object, d->group->groups[name]);
     } else if (type == H5I_DATASET) {
-      ResultValue v = readValue(*d->c, o.get(), false, object);
+      ResultValue v = readValue(*d->c, *d->limits, o.get(), false, object);
       if (H5Aexists(o.get(), "units") > 0) {
         Handle a(d->c->check(H5Aopen(o.get(), "units", H5P_DEFAULT), object, "cannot open the units"), H5Aclose);
-        const ResultValue units = readValue(*d->c, a.get(), true, object + " @units");
+        const ResultValue units = readValue(*d->c, *d->limits, a.get(), true, object + " @units");
         if (!units.strings.empty()) v.units = units.strings.front();
       }
       d->group->datasets[name] = std::move(v);
@@ -443,8 +512,8 @@ herr_t readLinkCb(hid_t g, const char* name, const H5L_info_t*, void* data) {
   return 0;
 }
 
-void readGroup(const Context& c, hid_t g, const std::string& path, ResultGroup& group) {
-  IterData d{&c, path, &group, {}};
+void readGroup(const Context& c, ReadLimits& limits, int depth, hid_t g, const std::string& path, ResultGroup& group) {
+  IterData d{&c, path, &group, {}, &limits, depth};
   hsize_t index = 0;
   if (H5Aiterate2(g, H5_INDEX_NAME, H5_ITER_INC, &index, readAttributeCb, &d) < 0) {
     if (!d.error.empty()) throw IoError(d.error);
@@ -505,13 +574,19 @@ ResultGroup readResultFile(const std::string& path) {
   const Context c{path};
   std::error_code ec;
   if (!fs::exists(path, ec)) throw IoError(path + ": no such file");
+  ReadLimits limits;
+  limits.file_bytes = inputFileSize(path, "an HDF5 file");
+  limits.memory_bytes = maxInputBytes();
   if (H5Fis_hdf5(path.c_str()) <= 0) {
     H5Eclear2(H5E_DEFAULT);
     throw IoError(path + ": not an HDF5 file");
   }
   Handle file(c.check(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), "/", "cannot open the file"), H5Fclose);
   ResultGroup root;
-  readGroup(c, file.get(), "", root);
+  H5O_info_t oinfo;
+  c.check(H5Oget_info2(file.get(), &oinfo, H5O_INFO_BASIC), "/", "cannot get the root group's address", 0);
+  limits.groups.insert(oinfo.addr);
+  readGroup(c, limits, 1, file.get(), "", root);
   return root;
 }
 

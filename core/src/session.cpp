@@ -1,19 +1,25 @@
 #include "kincal/session.hpp"
 
 #include <cmath>
-#include <fstream>
 #include <initializer_list>
-#include <sstream>
+#include <limits>
 
+#include "kincal/checked.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
 #include "kincal/output_file.hpp"
+#include "kincal/input_file.hpp"
 
 using nlohmann::json;
 
 namespace kincal {
 
 namespace {
+
+/// Marker values are compared with the marker channel's readings: within ±2^31 - 1.
+constexpr long long kMaxMarker = 2147483647;
+/// The highest sample rate a session may declare (1 MHz).
+constexpr double kMaxSampleRateHz = 1e6;
 
 struct TimingName {
   TouchTiming value;
@@ -75,9 +81,22 @@ class Reader {
     if (!(v > 0)) fail(ptr + "/" + key, format("expected a positive number, got %.17g", v));
     return v;
   }
-  int integer(const json& j, const std::string& ptr) const {
-    if (!j.is_number_integer()) fail(ptr, "expected an integer, got " + typeName(j) + " " + shortText(j));
-    return j.get<int>();
+  /// A physical quantity in its documented range (kincal/checked.hpp).
+  double quantity(const json& j, const std::string& ptr, const Quantity& q) const {
+    double v = 0;
+    const std::string problem = numberProblem(j, q, v);
+    if (!problem.empty()) fail(ptr, problem);
+    return v;
+  }
+  double quantity(const json& parent, const std::string& ptr, const char* key, const Quantity& q, double fallback) const {
+    return parent.contains(key) ? quantity(parent[key], ptr + "/" + key, q) : fallback;
+  }
+  /// An integer in [min, max], checked before it is narrowed.
+  long long integer(const json& j, const std::string& ptr, long long min, long long max) const {
+    long long v = 0;
+    const std::string problem = integerProblem(j, min, max, v);
+    if (!problem.empty()) fail(ptr, problem);
+    return v;
   }
   std::string string(const json& j, const std::string& ptr) const {
     if (!j.is_string()) fail(ptr, "expected a string, got " + typeName(j) + " " + shortText(j));
@@ -97,16 +116,17 @@ class Reader {
     if (!j.is_array() || j.size() != 3) {
       fail(ptr, "expected 3 numbers (mm), got " + (j.is_array() ? std::to_string(j.size()) : typeName(j)));
     }
-    return {number(j[0], ptr + "/0"), number(j[1], ptr + "/1"), number(j[2], ptr + "/2")};
+    return {quantity(j[0], ptr + "/0", kPositionMm), quantity(j[1], ptr + "/1", kPositionMm),
+            quantity(j[2], ptr + "/2", kPositionMm)};
   }
   TimeWindow window(const json& j, const std::string& ptr) const {
     TimeWindow w;
     if (j.is_array()) {
       if (j.size() != 2) fail(ptr, format("expected [start_s, end_s], got %zu numbers", j.size()));
-      w = {number(j[0], ptr + "/0"), number(j[1], ptr + "/1")};
+      w = {quantity(j[0], ptr + "/0", kTimeS), quantity(j[1], ptr + "/1", kTimeS)};
     } else {
       object(j, ptr, {"start_s", "end_s", "method"}, {"start_s", "end_s"});
-      w = {number(j["start_s"], ptr + "/start_s"), number(j["end_s"], ptr + "/end_s")};
+      w = {quantity(j["start_s"], ptr + "/start_s", kTimeS), quantity(j["end_s"], ptr + "/end_s", kTimeS)};
     }
     if (!(w.end_s > w.start_s) || w.start_s < 0) {
       fail(ptr, format("expected 0 <= start_s < end_s, got %.17g .. %.17g", w.start_s, w.end_s));
@@ -160,12 +180,14 @@ Session sessionFromJson(const json& j, const std::string& where) {
             "zero_returns"},
            {"schema_version", "subject", "model", "files", "sample_rate_hz", "channels", "zero_posture", "touches"});
   Session s;
-  s.schema_version = r.integer(j["schema_version"], "/schema_version");
-  if (s.schema_version != kSessionSchemaVersion) {
-    r.fail("/schema_version", format("unsupported schema version; expected %d, got %d (hint: this kincal reads "
+  const long long version = r.integer(j["schema_version"], "/schema_version", std::numeric_limits<long long>::min(),
+                                      std::numeric_limits<long long>::max());
+  if (version != kSessionSchemaVersion) {
+    r.fail("/schema_version", format("unsupported schema version; expected %d, got %lld (hint: this kincal reads "
                                      "schema version %d sessions)",
-                                     kSessionSchemaVersion, s.schema_version, kSessionSchemaVersion));
+                                     kSessionSchemaVersion, version, kSessionSchemaVersion));
   }
+  s.schema_version = static_cast<int>(version);
   s.subject = r.nonEmpty(j["subject"], "/subject");
   s.model = r.nonEmpty(j["model"], "/model");
   if (j.contains("profile")) s.profile = r.string(j["profile"], "/profile");
@@ -192,6 +214,9 @@ Session sessionFromJson(const json& j, const std::string& where) {
     s.files.push_back(f);
   }
   s.sample_rate_hz = r.positive(j, "", "sample_rate_hz", 0);
+  if (s.sample_rate_hz > kMaxSampleRateHz) {
+    r.fail("/sample_rate_hz", format("expected a rate in (0, %.17g] Hz, got %.17g", kMaxSampleRateHz, s.sample_rate_hz));
+  }
   const json& channels = j["channels"];
   r.anyObject(channels, "/channels");  // any key is a channel name
   if (channels.empty()) r.fail("/channels", "expected at least one channel");
@@ -212,14 +237,14 @@ Session sessionFromJson(const json& j, const std::string& where) {
       if (!c.contains("vref_V")) r.fail(p + "/vref_V", "missing (required for counts)");
     }
     if (c.contains("adc_bits")) {
-      ch.adc_bits = r.integer(c["adc_bits"], p + "/adc_bits");
-      if (ch.adc_bits < 1 || ch.adc_bits > 32) r.fail(p + "/adc_bits", format("expected 1..32, got %d", ch.adc_bits));
+      ch.adc_bits = static_cast<int>(r.integer(c["adc_bits"], p + "/adc_bits", 1, 32));
     }
     ch.vref_V = r.positive(c, p, "vref_V", ch.vref_V);
     ch.v_zero_V = r.number(c["v_zero_V"], p + "/v_zero_V");
     ch.sensitivity_mV_per_dps = r.positive(c, p, "sensitivity_mV_per_dps", 1.0);
     if (c.contains("sign")) {
-      ch.sign = r.integer(c["sign"], p + "/sign");
+      ch.sign = static_cast<int>(r.integer(c["sign"], p + "/sign", std::numeric_limits<int>::min(),
+                                           std::numeric_limits<int>::max()));
       if (ch.sign != 1 && ch.sign != -1) r.fail(p + "/sign", format("expected 1 or -1, got %d", ch.sign));
     }
     ch.range_dps = r.number(c, p, "range_dps", 0.0);
@@ -266,18 +291,35 @@ Session sessionFromJson(const json& j, const std::string& where) {
       case TouchTiming::kMarker:
         r.object(time, tp, {"method", "value"}, {});
         if (s.marker_channel.empty()) r.fail(tp + "/method", "a marker touch needs /marker_channel");
-        ts.marker_value = time.contains("value") ? r.integer(time["value"], tp + "/value") : static_cast<int>(k + 1);
+        ts.marker_value = time.contains("value") ? static_cast<int>(r.integer(time["value"], tp + "/value", -kMaxMarker, kMaxMarker))
+                                                 : static_cast<int>(k + 1);
         if (ts.marker_value == 0) r.fail(tp + "/value", "expected a non-zero marker value (0 means no touch)");
+        for (std::size_t o = 0; o < s.touches.size(); ++o) {
+          if (s.touches[o].timing == TouchTiming::kMarker && s.touches[o].marker_value == ts.marker_value) {
+            r.fail(tp + "/value", format("marker value %d is touch \"%s\"'s (/touches/%zu) already; expected one value "
+                                         "per touch", ts.marker_value, s.touches[o].id.c_str(), o));
+          }
+        }
         break;
       case TouchTiming::kWindow:
         ts.window = r.window(time, tp);
+        for (std::size_t o = s.touches.size(); o-- > 0;) {
+          if (s.touches[o].timing != TouchTiming::kWindow) continue;
+          const TimeWindow& before = s.touches[o].window;
+          if (ts.window.start_s <= before.end_s) {
+            r.fail(tp + "/start_s", format("touch windows must follow each other in time and not overlap; expected "
+                                           "start_s > %.17g (the end of touch \"%s\", /touches/%zu), got %.17g",
+                                           before.end_s, s.touches[o].id.c_str(), o, ts.window.start_s));
+          }
+          break;
+        }
         break;
       case TouchTiming::kStillness:
         r.object(time, tp, {"method"}, {});
         break;
     }
     ts.wrist_at_home = r.boolean(t, p, "wrist_at_home", false);
-    ts.position_sigma_mm = r.number(t, p, "position_sigma_mm", 0.0);
+    ts.position_sigma_mm = r.quantity(t, p, "position_sigma_mm", kSigmaMm, 0.0);
     s.touches.push_back(ts);
   }
   if (j.contains("swings")) {
@@ -288,6 +330,9 @@ Session sessionFromJson(const json& j, const std::string& where) {
       r.object(swings[k], p, {"id", "start_s", "end_s"}, {"id", "start_s", "end_s"});
       SwingSpec sw;
       sw.id = r.nonEmpty(swings[k]["id"], p + "/id");
+      for (std::size_t o = 0; o < s.swings.size(); ++o) {
+        if (s.swings[o].id == sw.id) r.fail(p + "/id", format("duplicate swing id \"%s\" (/swings/%zu)", sw.id.c_str(), o));
+      }
       sw.window = r.window(json{{"start_s", swings[k]["start_s"]}, {"end_s", swings[k]["end_s"]}}, p);
       s.swings.push_back(sw);
     }
@@ -411,26 +456,9 @@ json sessionToJson(const Session& s) {
   return j;
 }
 
-std::string readFileBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IoError(path + ": cannot open for reading");
-  noteInput(path);  // an output of this run may never be this file
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw IoError(path + ": read failed");
-  return ss.str();
-}
+std::string readFileBytes(const std::string& path) { return readInputFile(path); }
 
-Session readSession(const std::string& path) {
-  const std::string text = readFileBytes(path);
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw ConfigError(path + ": not valid JSON: " + e.what());
-  }
-  return sessionFromJson(j, path);
-}
+Session readSession(const std::string& path) { return sessionFromJson(readJsonFile(path, "a session.json"), path); }
 
 Truth truthFromJson(const json& j, const std::string& where) {
   const Reader r(where);
@@ -438,7 +466,8 @@ Truth truthFromJson(const json& j, const std::string& where) {
                    "sensor", "notes", "zero_returns"},
            {"schema_version", "lengths_mm"});
   Truth t;
-  if (r.integer(j["schema_version"], "/schema_version") != kSessionSchemaVersion) {
+  if (r.integer(j["schema_version"], "/schema_version", std::numeric_limits<long long>::min(),
+                std::numeric_limits<long long>::max()) != kSessionSchemaVersion) {
     r.fail("/schema_version", format("unsupported schema version; expected %d", kSessionSchemaVersion));
   }
   r.anyObject(j["lengths_mm"], "/lengths_mm");

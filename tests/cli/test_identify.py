@@ -41,8 +41,7 @@ def touches(model, n, seed, params=TRUTH):
     out = []
     for i in range(n):
         q = [rng.uniform(-0.6, 0.6) for _ in range(dof)]
-        if model == "dh6":
-            q[3] = rng.uniform(0.1, 1.2)  # elbow flexion range starts at -10°
+        q[3] = rng.uniform(0.1, 1.2)  # elbow flexion range starts at -10° (dh6 and dh4)
         out.append({"id": f"I{i + 1}", "target": fk(model, q, params), "q": q})
     return out
 

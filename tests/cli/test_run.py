@@ -220,7 +220,7 @@ expected = f"""kincal run: {bad}: 6 problems:
   /model/plugin: unknown model plugin "dh7"; known: dh11, dh12, dh4, dh6, dh_table
   /identify/colour: unknown key; known: method, touches, free, stages, passes, max_passes, pass_tolerance_mm, initial, prior, noise, loss, loss_scale
   /identify/method: unknown method "drect"; expected direct, staged
-  /calibrate/min_touches: expected an integer, got 2.5
+  /calibrate/min_touches: expected an integer in 1..1000000, got 2.5
   /trajectory/impact: unknown impact rule "nearest"; expected auto, ball, marker
   /solver/options/max_iterations: expected an integer in 1..1000000, got "many"
 """

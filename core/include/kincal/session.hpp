@@ -134,7 +134,8 @@ void checkWindowsInRecording(const Session& session, double first_t_s, double la
 /// Parses truth.json (see docs/dataset-format.md). Throws ConfigError naming `where` and the pointer.
 Truth truthFromJson(const nlohmann::json& j, const std::string& where);
 
-/// Reads a whole file as bytes. Throws IoError naming the file.
+/// Reads a whole file as bytes through readInputFile (regular files only, within the input size
+/// limit; kincal/input_file.hpp). Throws IoError naming the file.
 std::string readFileBytes(const std::string& path);
 
 }  // namespace kincal

@@ -18,7 +18,7 @@
 #include "kincal/config.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
-#include "kincal/output_file.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"

@@ -1,5 +1,6 @@
 // What kincal batch, merge and slurm-script share (batch_support.hpp).
 #include "batch_support.hpp"
+#include "kincal/input_file.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -297,7 +298,7 @@ fs::path manifestPath(const fs::path& dir, const Shard& shard) {
 json readJsonFile(const fs::path& path) {
   const std::string bytes = readFileBytes(path.string());
   try {
-    return json::parse(bytes);
+    return parseJsonText(bytes, path.string());
   } catch (const json::parse_error& e) {
     throw InputError(path.string() + ": not valid JSON: " + e.what());
   }

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "kincal/chain.hpp"
+#include "kincal/checked.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
 #include "kincal/model_plugin.hpp"
@@ -153,6 +154,7 @@ int fkCommand(const Args& args) {
         throw InputError(format("--param %s: \"%s\" is not a number; expected a length in mm", name.c_str(),
                                 item.substr(eq + 1).c_str()));
       }
+      checkedNumber(item.substr(eq + 1), "--param " + name, kPositionMm);
       if (model.parameterIndex(name) < 0) {
         throw InputError(format("--param: unknown parameter \"%s\" for %s; known: %s", name.c_str(),
                                 model.name.c_str(), model.parameterList().c_str()));

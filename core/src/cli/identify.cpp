@@ -1,13 +1,14 @@
 // kincal identify: a thin command over the identify stage.
 #include <boost/program_options.hpp>
 #include <cmath>
-#include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "kincal/checked.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/model_plugin.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/solver_plugin.hpp"
@@ -39,31 +40,24 @@ std::vector<std::string> splitList(const std::string& text) {
   return out;
 }
 
-Eigen::VectorXd numbers(const json& j, const std::string& at, const std::string& what) {
+/// An array of numbers, each inside `q` (kincal/checked.hpp).
+Eigen::VectorXd numbers(const json& j, const std::string& at, const Quantity& q) {
   if (!j.is_array())
-    throw InputError(at + ": expected an array of numbers (" + what + "), got " + j.dump());
+    throw InputError(at + ": expected an array of numbers (" + q.unit + "), got " + j.dump().substr(0, 60));
   Eigen::VectorXd v(static_cast<Eigen::Index>(j.size()));
   for (std::size_t i = 0; i < j.size(); ++i) {
-    if (!j[i].is_number() || !std::isfinite(j[i].get<double>())) {
-      throw InputError(format("%s/%zu: expected a finite number (%s), got %s", at.c_str(), i,
-                              what.c_str(), j[i].dump().c_str()));
-    }
-    v[static_cast<Eigen::Index>(i)] = j[i].get<double>();
+    v[static_cast<Eigen::Index>(i)] = checkedNumber(j[i], format("%s/%zu", at.c_str(), i), q);
   }
   return v;
 }
 
 /// Reads `{"touches": [{"id", "target", "q", optional "q_spread", "position_sigma_mm",
-/// "wrist_at_home"}]}`.
-std::vector<Touch> readTouches(const std::string& path, int dof, const std::string& model_name) {
-  std::ifstream in(path);
-  if (!in) throw IoError(path + ": cannot open the touch file");
-  json doc;
-  try {
-    doc = json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw InputError(path + ": not valid JSON: " + e.what());
-  }
+/// "wrist_at_home"}]}` with the checks a session's touches get: targets within the rig's bound
+/// (kPositionMm), position σ in kSigmaMm, every angle inside its joint's range of motion.
+std::vector<Touch> readTouches(const std::string& path, const ModelDescription& model) {
+  const int dof = model.dof();
+  const std::string& model_name = model.name;
+  const json doc = readJsonFile(path, "a touch file");
   if (!doc.is_object() || !doc.contains("touches") || !doc["touches"].is_array()) {
     throw InputError(path + ": expected {\"touches\": [...]}");
   }
@@ -96,30 +90,36 @@ std::vector<Touch> readTouches(const std::string& path, int dof, const std::stri
       touch.point = t["point"].get<std::string>();
     }
     if (!t.contains("target")) throw InputError(at + "/target: missing (the touched point, mm)");
-    const Eigen::VectorXd target = numbers(t["target"], at + "/target", "mm");
+    const Eigen::VectorXd target = numbers(t["target"], at + "/target", kPositionMm);
     if (target.size() != 3) {
       throw InputError(format("%s/target: expected 3 numbers (mm), got %d", at.c_str(),
                               static_cast<int>(target.size())));
     }
     touch.target_mm = target;
     if (!t.contains("q")) throw InputError(at + "/q: missing (the joint angles, rad)");
-    touch.q = numbers(t["q"], at + "/q", "rad");
+    touch.q = numbers(t["q"], at + "/q", kAngleRad);
     if (touch.q.size() != dof) {
       throw InputError(format("%s/q: expected %d joint angles for %s, got %d", at.c_str(), dof,
                               model_name.c_str(), static_cast<int>(touch.q.size())));
     }
+    for (int k = 0; k < dof; ++k) {
+      const DhJoint& joint = model.joints[static_cast<std::size_t>(k)];
+      const double v = touch.q[k];
+      if (!(v >= joint.q_min && v <= joint.q_max)) {
+        throw InputError(format("%s/q/%d: joint %d (%s) outside its range of motion; expected %.17g..%.17g rad, "
+                                "got %.17g",
+                                at.c_str(), k, k + 1, joint.name.c_str(), joint.q_min, joint.q_max, v));
+      }
+    }
     if (t.contains("q_spread")) {
-      touch.q_spread = numbers(t["q_spread"], at + "/q_spread", "rad");
+      touch.q_spread = numbers(t["q_spread"], at + "/q_spread", Quantity{0.0, kAngleRad.max, "rad"});
       if (touch.q_spread.size() != dof) {
         throw InputError(format("%s/q_spread: expected %d values, got %d", at.c_str(), dof,
                                 static_cast<int>(touch.q_spread.size())));
       }
     }
     if (t.contains("position_sigma_mm")) {
-      if (!t["position_sigma_mm"].is_number() || !(t["position_sigma_mm"].get<double>() >= 0)) {
-        throw InputError(at + "/position_sigma_mm: expected a number >= 0");
-      }
-      touch.position_sigma_mm = t["position_sigma_mm"].get<double>();
+      touch.position_sigma_mm = checkedNumber(t["position_sigma_mm"], at + "/position_sigma_mm", kSigmaMm);
     }
     if (t.contains("wrist_at_home")) {
       if (!t["wrist_at_home"].is_boolean())
@@ -210,7 +210,7 @@ int identifyCommand(const Args& args) {
   solver->checkOptions(options, "--option");
 
   const std::vector<Touch> touches =
-      readTouches(vm["touches"].as<std::string>(), model.dof(), model.name);
+      readTouches(vm["touches"].as<std::string>(), model);
   IdentifyOptions o;
   if (vm.count("free")) {
     o.free = splitList(vm["free"].as<std::string>());
@@ -242,14 +242,7 @@ int identifyCommand(const Args& args) {
   }
   if (vm.count("initial")) {
     const std::string path = vm["initial"].as<std::string>();
-    std::ifstream in(path);
-    if (!in) throw IoError(path + ": cannot open the initial-values file");
-    json doc;
-    try {
-      doc = json::parse(in);
-    } catch (const json::parse_error& err) {
-      throw InputError(path + ": not valid JSON: " + err.what());
-    }
+    const json doc = readJsonFile(path, "an initial-values file");
     if (!doc.is_object() || doc.size() != 1 || !doc.contains("lengths_mm") || !doc["lengths_mm"].is_object()) {
       throw InputError(path + ": expected {\"lengths_mm\": {name: mm, ...}}");
     }
@@ -259,9 +252,10 @@ int identifyCommand(const Args& args) {
         throw InputError(format("%s: /lengths_mm/%s: unknown parameter \"%s\" for %s; known: %s", path.c_str(),
                                 item.key().c_str(), item.key().c_str(), model.name.c_str(), model.parameterList().c_str()));
       }
-      if (!item.value().is_number() || !std::isfinite(item.value().get<double>()) || !(item.value().get<double>() > 0)) {
-        throw InputError(format("%s: /lengths_mm/%s: expected a length > 0 (mm), got %s", path.c_str(), item.key().c_str(),
-                                item.value().dump().c_str()));
+      if (!item.value().is_number() || !std::isfinite(item.value().get<double>()) || !(item.value().get<double>() > 0) ||
+          item.value().get<double>() > kPositionMm.max) {
+        throw InputError(format("%s: /lengths_mm/%s: expected a length in (0, %.17g] mm, got %s", path.c_str(),
+                                item.key().c_str(), kPositionMm.max, item.value().dump().c_str()));
       }
       o.initial.values_mm[item.key()] = item.value().get<double>();
     }

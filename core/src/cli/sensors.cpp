@@ -11,6 +11,7 @@
 #include "commands.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/lvm.hpp"
 #include "kincal/model_plugin.hpp"
 #include "kincal/output_file.hpp"
@@ -60,7 +61,7 @@ int simulateCommand(const Args& args) {
 
   json config;
   try {
-    config = json::parse(readFileBytes(config_path));
+    config = readJsonFile(config_path, "a simulate config");
   } catch (const json::parse_error& e) {
     throw ConfigError(config_path + ": not valid JSON: " + e.what());
   }

@@ -29,6 +29,7 @@
 #include "kincal/config.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/model_plugin.hpp"
 #include "kincal/integrator.hpp"
 #include "kincal/pipeline.hpp"
@@ -342,7 +343,7 @@ Study parseStudy(const std::string& path, PluginRegistry& registry) {
   Study st;
   st.where = path;
   try {
-    st.document = json::parse(bytes);
+    st.document = parseJsonText(bytes, path);
   } catch (const json::parse_error& e) {
     throw ConfigError(path + ": not valid JSON: " + e.what());
   }

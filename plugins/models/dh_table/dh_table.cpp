@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "kincal/error.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/model_plugin.hpp"
 
 namespace {
@@ -34,13 +35,7 @@ class DhTableModel final : public kincal::ModelPlugin {
     const std::string file = options["file"].get<std::string>();
     std::ifstream in(file);
     if (!in) throw kincal::IoError(file + ": cannot open the model description");
-    nlohmann::json table;
-    try {
-      table = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::parse_error& e) {
-      throw kincal::ConfigError(file + ": not valid JSON: " + e.what());
-    }
-    return kincal::modelDescriptionFromJson(table, file);
+    return kincal::modelDescriptionFromJson(kincal::readJsonFile(file, "a model description"), file);
   }
 };
 

@@ -5,6 +5,8 @@
 #include <hdf5.h>
 
 #include <Eigen/Core>
+#include <algorithm>
+#include <cstdint>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -13,8 +15,10 @@
 #include <vector>
 
 #include "../common/sensor_common.hpp"
+#include "kincal/checked.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/lvm.hpp"
 #include "kincal/sensor_plugin.hpp"
 #include "kincal/session.hpp"
@@ -73,9 +77,41 @@ class Handle {
   Closer closer_ = nullptr;
 };
 
+/// How many values a dataset may declare: they must fit in the file (unless compressed) and in
+/// memory within the input size limit (kincal/input_file.hpp); checked before anything is allocated.
+void checkDeclaredSize(const std::string& path, const std::string& object, hid_t ds, hid_t type, const hsize_t* dims,
+                       int rank, std::uint64_t file_bytes) {
+  double count = 1;
+  std::string shape;
+  for (int k = 0; k < rank; ++k) {
+    count *= static_cast<double>(dims[k]);
+    shape += (shape.empty() ? "" : " x ") + std::to_string(dims[k]);
+  }
+  const double element = static_cast<double>(std::max<std::size_t>(H5Tget_size(type), 1));
+  bool filtered = false;
+  const hid_t plist = H5Dget_create_plist(ds);
+  if (plist >= 0) {
+    filtered = H5Pget_nfilters(plist) > 0;
+    H5Pclose(plist);
+  }
+  if (!filtered && count * element > static_cast<double>(file_bytes)) {
+    throw InputError(path + ": " + object + format(": declares %s values (%.0f bytes), more than the whole file holds "
+                                                   "(%llu bytes); expected a dataset the file contains (a damaged or "
+                                                   "forged file?)",
+                                                   shape.c_str(), count * element,
+                                                   static_cast<unsigned long long>(file_bytes)));
+  }
+  const std::uint64_t limit = maxInputBytes();
+  if (count * std::max(element, 8.0) > static_cast<double>(limit)) {
+    throw InputError(path + ": " + object + format(": declares %s values, more than the input size limit of %llu bytes "
+                                                   "(hint: set KINCAL_MAX_INPUT_BYTES to raise it)",
+                                                   shape.c_str(), static_cast<unsigned long long>(limit)));
+  }
+}
+
 class H5File {
  public:
-  explicit H5File(const std::string& path) : path_(path) {
+  explicit H5File(const std::string& path) : path_(path), bytes_(inputFileSize(path, "an HDF5 file")) {
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
     if (H5Fis_hdf5(path.c_str()) <= 0) {
       H5Eclear2(H5E_DEFAULT);
@@ -103,6 +139,8 @@ class H5File {
     if (rank < 1 || rank > 2) throw InputError(path_ + ": " + object + format(": expected a 1-D or 2-D dataset, got rank %d", rank));
     hsize_t dims[2] = {0, 1};
     H5Sget_simple_extent_dims(space.get(), dims, nullptr);
+    Handle type(H5Dget_type(ds.get()), H5Tclose);
+    checkDeclaredSize(path_, object, ds.get(), type.get(), dims, rank, bytes_);
     // Read row-major into a row-major buffer, then copy.
     std::vector<double> buffer(static_cast<std::size_t>(dims[0] * dims[1]));
     if (!buffer.empty() && H5Dread(ds.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer.data()) < 0) {
@@ -125,6 +163,7 @@ class H5File {
     if (H5Sget_simple_extent_ndims(space.get()) != 1) throw InputError(path_ + ": " + object + ": expected a 1-D dataset of strings");
     hsize_t n = 0;
     H5Sget_simple_extent_dims(space.get(), &n, nullptr);
+    checkDeclaredSize(path_, object, ds.get(), type.get(), &n, 1, bytes_);
     std::vector<std::string> out;
     if (H5Tis_variable_str(type.get()) > 0) {
       Handle mem(H5Tcopy(H5T_C_S1), H5Tclose);
@@ -154,6 +193,7 @@ class H5File {
 
  private:
   std::string path_;
+  std::uint64_t bytes_;
   Handle file_;
 };
 
@@ -279,8 +319,21 @@ class FileReplay final : public SensorPlugin {
         if (id.empty()) c.fail(p + "/id", "missing");
         if (!ts[k].contains("target_mm")) c.fail(p + "/target_mm", "missing (the rig point, mm)");
         const Eigen::Vector3d target = c.vector(ts[k]["target_mm"], p + "/target_mm", 3);
+        for (std::size_t i = 0; i < 3; ++i) {
+          double v = 0;
+          const std::string problem = numberProblem(ts[k]["target_mm"][i], kPositionMm, v);
+          if (!problem.empty()) c.fail(p + "/target_mm/" + std::to_string(i), problem);
+        }
         const TimeWindow w{c.number(ts[k], p, "start_s", 0.0), c.number(ts[k], p, "end_s", 0.0)};
         if (!(w.end_s > w.start_s)) c.fail(p, "expected start_s < end_s");
+        if (!rec.touches.empty() && !(w.start_s > rec.touches.back().t_end_s)) {
+          c.fail(p + "/start_s", format("expected the touches in time order, their windows not overlapping: start_s > "
+                                        "%.17g (the end of touch \"%s\"), got %.17g",
+                                        rec.touches.back().t_end_s, rec.touches.back().id.c_str(), w.start_s));
+        }
+        for (const auto& other : rec.touches) {
+          if (other.id == id) c.fail(p + "/id", "duplicate touch id \"" + id + "\"");
+        }
         rec.touches.push_back(touchFromWindow(id, c.string(ts[k], p, "point", id), target, w, t, q, where + p));
       }
     }
@@ -316,8 +369,12 @@ class FileReplay final : public SensorPlugin {
       rec.touches.push_back(touch);
     }
     for (const auto& sw : session.swings) rec.swings.push_back(swingFromWindow(sw.id, &sw.window, t, q));
-    if (!session.truth.empty() && fs::exists(folder / session.truth)) {
+    if (!session.truth.empty()) {
       const std::string truth_file = (folder / session.truth).string();
+      if (!fs::exists(truth_file)) {
+        throw InputError(path + ": /truth: the truth file \"" + session.truth + "\" is missing (" + truth_file +
+                         "); expected it beside the session (hint: leave /truth out for a recording without truth)");
+      }
       const std::string truth_bytes = readFileBytes(truth_file);
       json tj;
       try {

@@ -117,6 +117,13 @@ class GyroAdc final : public SensorPlugin {
                        " (hint: the file changed since the session was written; remove /files/0/sha256 to accept it)");
     }
     const LvmTable table = file_ref.format == "csv" ? parseCsv(bytes, file) : parseLvm(bytes, file);
+    for (const auto& ch : table.channels) {
+      if (ch.header_samples > 0 && ch.header_samples != table.rows) {
+        throw InputError(file + format(": channel \"%s\": the header's Samples says %zu, the file holds %zu data rows; "
+                                       "expected them to agree (a truncated or edited recording?)",
+                                       ch.name.c_str(), ch.header_samples, table.rows));
+      }
+    }
 
     std::map<std::string, const LvmChannel*> columns;
     for (const auto& ch : table.channels) columns[ch.name] = &ch;
@@ -181,6 +188,12 @@ class GyroAdc final : public SensorPlugin {
         }
         double volts = value;
         bool sat = false;
+        if (counts && !(value >= 0.0 && value <= full_scale - 1.0)) {
+          throw InputError(file + format(": channel \"%s\", data row %ld (t = %.6g s): count %.17g outside the ADC's "
+                                         "range; expected 0..%.17g (%d bits)",
+                                         spec.name.c_str(), static_cast<long>(i + 1), t[i], value, full_scale - 1.0,
+                                         spec.adc_bits));
+        }
         if (counts) {
           volts = value * spec.vref_V / full_scale;
           sat = value <= 0.0 || value >= full_scale - 1.0;
@@ -327,6 +340,12 @@ class GyroAdc final : public SensorPlugin {
           w = found->window;
           break;
         }
+      }
+      if (!touch_windows.empty() && !(w.start_s > touch_windows.back().end_s)) {
+        throw InputError(sname + format(": %s/time: touch \"%s\" (%.6g..%.6g s) begins before touch \"%s\" ends "
+                                        "(%.6g s); expected the touches in time order, their windows not overlapping",
+                                        tp.c_str(), ts.id.c_str(), w.start_s, w.end_s, session.touches[k - 1].id.c_str(),
+                                        touch_windows.back().end_s));
       }
       for (auto& s : stills) {  // a detected stretch inside this touch's hold is this touch's
         if (s.window.start_s <= w.end_s && s.window.end_s >= w.start_s) s.used = true;
@@ -520,7 +539,11 @@ class GyroAdc final : public SensorPlugin {
     // --- truth of simulated sessions
     if (!session.truth.empty()) {
       const std::string truth_file = (folder / session.truth).string();
-      if (fs::exists(truth_file)) {
+      if (!fs::exists(truth_file)) {
+        throw InputError(sname + ": /truth: the truth file \"" + session.truth + "\" is missing (" + truth_file +
+                         "); expected it beside the session (hint: leave /truth out for a recording without truth)");
+      }
+      {
         const std::string truth_bytes = readFileBytes(truth_file);
         json tj;
         try {

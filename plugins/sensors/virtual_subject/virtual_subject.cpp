@@ -28,6 +28,7 @@
 #include "../common/sensor_common.hpp"
 #include "kincal/anthropometry.hpp"
 #include "kincal/chain.hpp"
+#include "kincal/checked.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
 #include "kincal/mount_model.hpp"
@@ -155,8 +156,13 @@ void applyOverrides(Profile& p, const json& cfg, const JsonChecker& c) {
     const json& s = cfg["sensor"];
     c.object(s, "/sensor", {"sample_rate_hz", "adc_bits", "vref_V", "v_zero_V", "range_dps", "sensitivity_mV_per_dps"});
     p.sample_rate_hz = c.positive(s, "/sensor", "sample_rate_hz", p.sample_rate_hz);
-    p.adc_bits = static_cast<int>(c.positive(s, "/sensor", "adc_bits", p.adc_bits));
-    if (p.adc_bits < 4 || p.adc_bits > 30) c.fail("/sensor/adc_bits", format("expected 4..30, got %d", p.adc_bits));
+    if (p.sample_rate_hz > 1e6) c.fail("/sensor/sample_rate_hz", format("expected a rate in (0, 1e+06] Hz, got %.17g", p.sample_rate_hz));
+    if (s.contains("adc_bits")) {
+      long long bits = 0;
+      const std::string problem = integerProblem(s["adc_bits"], 4, 30, bits);
+      if (!problem.empty()) c.fail("/sensor/adc_bits", problem);
+      p.adc_bits = static_cast<int>(bits);
+    }
     p.vref_V = c.positive(s, "/sensor", "vref_V", p.vref_V);
     p.v_zero_V = c.positive(s, "/sensor", "v_zero_V", p.v_zero_V);
     p.range_dps = c.positive(s, "/sensor", "range_dps", p.range_dps);
@@ -417,8 +423,12 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
       c.fail("/id", "\"" + sim.id + "\" is not a plain folder name (letters, digits, _ and - only)");
     }
   }
-  const double seed_value = c.number(cfg, "", "seed", 1.0);
-  if (seed_value < 0 || seed_value != std::floor(seed_value)) c.fail("/seed", "expected an integer >= 0");
+  long long seed_value = 1;
+  if (cfg.contains("seed")) {
+    // Up to 2^53: the seed is read again as a double below, exactly.
+    const std::string problem = integerProblem(cfg["seed"], 0, 9007199254740992LL, seed_value);
+    if (!problem.empty()) c.fail("/seed", problem);
+  }
   const auto seed = static_cast<std::uint64_t>(seed_value);
   sim.profile = profileByName(c.string(cfg, "", "profile", "ideal"), c, "/profile");
   applyOverrides(sim.profile, cfg, c);
