@@ -785,6 +785,10 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
     }
   };
   build(0.0);
+  if (!(sim.timeline.end() <= 3600.0)) {
+    c.fail("/timing", format("the session as planned lasts %g s; expected at most 3600 s (hint: shorter holds and moves)",
+                             sim.timeline.end()));
+  }
   if (session_s > 0.0) {
     const double natural_s = sim.timeline.end();
     if (session_s < natural_s) {
@@ -793,6 +797,11 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
                                          natural_s, natural_s, session_s));
     }
     build((session_s - natural_s) / static_cast<double>(sim.touches.size() + 1));
+  }
+  if (sim.timeline.end() * sim.profile.sample_rate_hz > 1e8) {
+    c.fail("/sensor/sample_rate_hz", format("%g s at %g Hz are %.3g samples; expected at most 1e+08 per session",
+                                            sim.timeline.end(), sim.profile.sample_rate_hz,
+                                            sim.timeline.end() * sim.profile.sample_rate_hz));
   }
   return sim;
 }

@@ -122,6 +122,13 @@ CASES = [
     Case("simulate: seed 1e300", ["simulate", "{d}/c.json", "-o", "{d}/out"], 2,
          "/seed: expected an integer in 0..9007199254740992, got 1e+300",
          files={"c.json": simulate_with(lambda d: d["subjects"][1].update(seed=1e300))}),
+    Case("simulate: a hold of 1e7 s", ["simulate", "{d}/c.json", "-o", "{d}/out"], 2,
+         "/subjects/1/timing: the session as planned lasts 1.4e+08 s; expected at most 3600 s",
+         files={"c.json": simulate_with(lambda d: d["subjects"][1].update(timing={"hold_s": 1e7}))}),
+    Case("simulate: 3600 s at 1 MHz", ["simulate", "{d}/c.json", "-o", "{d}/out"], 2,
+         "/sensor/sample_rate_hz: 3600 s at 1e+06 Hz are 3.6e+09 samples; expected at most 1e+08 per session",
+         files={"c.json": simulate_with(lambda d: d["subjects"][1].update(
+             timing={"session_s": 3600}, sensor={"sample_rate_hz": 1e6}))}),
     Case("config: identify passes 4294967297", RUN, 2,
          "/identify/passes: expected an integer in 0..1000000, got 4294967297",
          files=with_config(lambda c: c["identify"].update(passes=4294967297))),
