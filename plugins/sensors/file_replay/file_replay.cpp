@@ -376,12 +376,7 @@ class FileReplay final : public SensorPlugin {
                          "); expected it beside the session (hint: leave /truth out for a recording without truth)");
       }
       const std::string truth_bytes = readFileBytes(truth_file);
-      json tj;
-      try {
-        tj = json::parse(truth_bytes);
-      } catch (const json::parse_error& e) {
-        throw ConfigError(truth_file + ": not valid JSON: " + e.what());
-      }
+      const json tj = parseJsonText(truth_bytes, truth_file);
       rec.truth = truthFromJson(tj, truth_file);
       rec.files.push_back({truth_file, sha256Hex(truth_bytes)});
     }

@@ -18,6 +18,7 @@
 #include "kincal/chain.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/integrator.hpp"
 #include "kincal/lvm.hpp"
 #include "kincal/mount_model.hpp"
@@ -545,12 +546,7 @@ class GyroAdc final : public SensorPlugin {
       }
       {
         const std::string truth_bytes = readFileBytes(truth_file);
-        json tj;
-        try {
-          tj = json::parse(truth_bytes);
-        } catch (const json::parse_error& e) {
-          throw ConfigError(truth_file + ": not valid JSON: " + e.what());
-        }
+        const json tj = parseJsonText(truth_bytes, truth_file);
         rec.truth = truthFromJson(tj, truth_file);
         rec.files.push_back({truth_file, sha256Hex(truth_bytes)});
       }
