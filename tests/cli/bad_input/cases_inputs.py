@@ -51,6 +51,11 @@ def hard_cycle(f):
     f["a/b/up"] = f["a"]
 
 
+def external_link(f):
+    f.create_group("a")
+    f["a/outside"] = __import__("h5py").ExternalLink("/etc/other.h5", "/")
+
+
 def deep_groups(f):
     g = f
     for _ in range(5000):
@@ -170,6 +175,11 @@ CASES = [
          "r.h5: /a/b/up: links to a group read already", files={"r.h5": h5(hard_cycle)}),
     Case("check: HDF5 soft link cycle", ["check", "{d}/r.h5", "--against", "{src}/tests/golden/s02.h5"], 2,
          "r.h5: /a/b/loop: links to a group read already", files={"r.h5": h5(soft_cycle)}),
+    Case("inspect: HDF5 external link", ["inspect", "{d}/r.h5"], 2,
+         "r.h5: /a/outside: an external or user-defined link; expected groups and datasets of this file only",
+         files={"r.h5": h5(external_link)}),
+    Case("check: HDF5 dataset declares 1e9 x 6", ["check", "{d}/r.h5", "--against", "{src}/tests/golden/s02.h5"], 2,
+         "r.h5: /trajectory/q: declares 1000000000 x 6 values", files={"r.h5": h5(huge_dataset)}),
     Case("inspect: HDF5 5,000 nested groups", ["inspect", "{d}/r.h5"], 2,
          "groups nested deeper than 64; expected at most 64 levels", files={"r.h5": h5(deep_groups)}),
     Case("inspect: HDF5 dataset declares 1e9 x 6", ["inspect", "{d}/r.h5"], 2,
