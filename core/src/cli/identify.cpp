@@ -85,6 +85,7 @@ std::vector<Touch> readTouches(const std::string& path, const ModelDescription& 
     Touch touch;
     if (!t.contains("id") || !t["id"].is_string()) throw InputError(at + "/id: expected a string");
     touch.id = t["id"].get<std::string>();
+    if (touch.id.empty()) throw InputError(at + "/id: expected a non-empty string");
     if (t.contains("point")) {
       if (!t["point"].is_string()) throw InputError(at + "/point: expected a string");
       touch.point = t["point"].get<std::string>();

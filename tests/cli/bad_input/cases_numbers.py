@@ -186,6 +186,8 @@ CASES = [
     Case("identify: touch q_spread negative", IDENTIFY, 2,
          "t.json: /touches/0/q_spread/2: expected a finite number in 0..1000 rad, got -0.1",
          files={"t.json": touches(touch(q_spread=[0, 0, -0.1, 0, 0, 0]))}),
+    Case("identify: touch id empty", IDENTIFY, 2, "t.json: /touches/0/id: expected a non-empty string",
+         files={"t.json": touches(touch(id=""))}),
     Case("identify: initial length 1e19 mm", IDENTIFY + ["--initial", "{d}/i.json"], 2,
          "i.json: /lengths_mm/club: expected a length in (0, 100000] mm, got 1e+19",
          files={"t.json": touches(touch(), touch(id="B")), "i.json": json_file({"lengths_mm": {"club": 1e19}})}),
