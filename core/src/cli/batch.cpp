@@ -19,6 +19,7 @@
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
 #include "kincal/input_file.hpp"
+#include "kincal/output_file.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
