@@ -40,10 +40,18 @@ TEST_CASE("write and read back a result tree") {
   REQUIRE(diffs.size() == 1);
   CHECK(diffs[0] == "/g/m[4]: 5.5 vs 5 (|diff| 0.5 > tol 6e-09)");
 
-  CHECK_THROWS_WITH_AS(writeResultFile(path, root, false),
-                       (path + ": exists already; expected a new file (hint: --force to overwrite)").c_str(), IoError);
-  writeResultFile(path, changed, true);
-  CHECK(readResultFile(path).dataset("/g/m")->numbers[4] == 5.5);
+  // It was read back above, so it is now an input of this process: never replaced, even with force.
+  CHECK_THROWS_WITH_AS(writeResultFile(path, root, true),
+                       (path + ": is the same file as the input " + path +
+                        " of this run; refused (an output never replaces an input; hint: choose another output)")
+                           .c_str(),
+                       IoError);
+  const std::string other = (dir / "r2.h5").string();
+  writeResultFile(other, root, false);
+  CHECK_THROWS_WITH_AS(writeResultFile(other, root, false),
+                       (other + ": exists already; expected a new file (hint: --force to overwrite)").c_str(), IoError);
+  writeResultFile(other, changed, true);
+  CHECK(readResultFile(other).dataset("/g/m")->numbers[4] == 5.5);
 
   // A failing write (under a file, not a folder) leaves nothing behind; missing folders are made.
   { std::ofstream((dir / "afile").string()) << "x"; }

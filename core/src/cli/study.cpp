@@ -614,6 +614,9 @@ void writeFile(const fs::path& path, const std::string& bytes) {
 /// squared Mahalanobis distance is at most this.
 constexpr double kChi2TwoDof95 = 5.991464547107979;
 
+/// The number of a trial's scalars a shard stores (the `scalars` matrix of /trials).
+constexpr std::size_t kTrialScalars = 14;
+
 /// What one trial measured. Vectors are per body parameter (model order), NaN where unknown.
 struct Trial {
   std::uint64_t seed = 0;
@@ -1062,7 +1065,7 @@ void writeStudyShard(const std::string& path, bool force, const Study& st, const
     std::vector<long long> index, seed, at_bound;
     std::vector<std::string> status, message, subject;
     Eigen::MatrixXd truth(m, np), id_err(m, np), id_sig(m, np), cal_err(m, np), cal_sig(m, np), crlb(m, np);
-    Eigen::MatrixXd scalars(m, 10);
+    Eigen::MatrixXd scalars(m, kTrialScalars);
     for (Eigen::Index r = 0; r < m; ++r) {
       const Trial& t = trials[list[static_cast<std::size_t>(r)]];
       index.push_back(static_cast<long long>(list[static_cast<std::size_t>(r)]));
@@ -1078,7 +1081,8 @@ void writeStudyShard(const std::string& path, bool force, const Study& st, const
       cal_sig.row(r) = t.calibrate_sigma.transpose();
       crlb.row(r) = t.crlb.transpose();
       scalars.row(r) << t.scale, t.stature_mm, t.miss_mm, t.truth_miss_mm, t.impact_speed_mps,
-          t.truth_impact_speed_mps, t.path_rms_mm, t.chi2, t.residual_rms_mm, t.seconds;
+          t.truth_impact_speed_mps, t.path_rms_mm, t.chi2, t.residual_rms_mm, t.seconds, t.miss_sigma_mm,
+          t.speed_sigma_mps, t.across_error_mm, t.across_m2;
     }
     ResultGroup& g = root.groups["trials"];
     g.datasets["index"] = ResultValue::integers(index, "1");
@@ -1096,7 +1100,7 @@ void writeStudyShard(const std::string& path, bool force, const Study& st, const
     g.datasets["scalars"] = ResultValue::matrix(
         scalars,
         "scale, stature_mm, miss_mm, truth_miss_mm, impact_speed_mps, truth_impact_speed_mps, path_rms_mm, chi2, "
-        "residual_rms_mm, seconds");
+        "residual_rms_mm, seconds, miss_sigma_mm, speed_sigma_mps, across_error_mm, across_mahalanobis2");
   }
   const fs::path parent = fs::path(path).parent_path();
   if (!parent.empty()) fs::create_directories(parent);
@@ -1149,7 +1153,7 @@ double readStudyShards(const std::vector<std::string>& files, const Study& st, c
     };
     const ResultValue& index_v = data("index", 1);
     const ResultValue &seed = data("seed", 1), &at_bound = data("at_bound", 1), &status = data("status", 1),
-                      &message = data("message", 1), &subject = data("subject", 1), &scalars = data("scalars", 10);
+                      &message = data("message", 1), &subject = data("subject", 1), &scalars = data("scalars", kTrialScalars);
     const ResultValue* matrices[6] = {&data("truth", p),           &data("identify_error", p), &data("identify_sigma", p),
                                       &data("calibrate_error", p), &data("calibrate_sigma", p), &data("crlb", p)};
     for (std::size_t r = 0; r < m; ++r) {
@@ -1176,9 +1180,11 @@ double readStudyShards(const std::vector<std::string>& files, const Study& st, c
         vectors[k]->resize(np);
         for (Eigen::Index j = 0; j < np; ++j) (*vectors[k])[j] = matrices[k]->numbers[r * p + static_cast<std::size_t>(j)];
       }
-      double* fields[10] = {&t.scale,          &t.stature_mm,   &t.miss_mm, &t.truth_miss_mm,      &t.impact_speed_mps,
-                            &t.truth_impact_speed_mps, &t.path_rms_mm, &t.chi2, &t.residual_rms_mm, &t.seconds};
-      for (std::size_t k = 0; k < 10; ++k) *fields[k] = scalars.numbers[r * 10 + k];
+      double* fields[kTrialScalars] = {&t.scale,          &t.stature_mm,   &t.miss_mm, &t.truth_miss_mm,
+                                       &t.impact_speed_mps, &t.truth_impact_speed_mps, &t.path_rms_mm, &t.chi2,
+                                       &t.residual_rms_mm, &t.seconds, &t.miss_sigma_mm, &t.speed_sigma_mps,
+                                       &t.across_error_mm, &t.across_m2};
+      for (std::size_t k = 0; k < kTrialScalars; ++k) *fields[k] = scalars.numbers[r * kTrialScalars + k];
     }
   }
   std::vector<std::string> missing;

@@ -80,7 +80,7 @@ CASES = [
          ["compare", "{d}/cfg.json", "--solvers", "ceres_lm", "-o", "{d}/cfg.json", "--force"], 2,
          "cfg.json: is the same file as the input", files=RUN),
     Case("batch: -o names a file", ["batch", "{d}/ds", "-o", "{d}/afile"], 2,
-         "afile: is a file, not a folder; expected the folder to write the results in",
+         "afile: exists and is not a folder; expected the folder for the results",
          files={"ds/s02": session(), "afile": "x\n"}),
     Case("batch: -o under a file", ["batch", "{d}/ds", "-o", "{d}/afile/out"], 2,
          "afile is a file, not a folder", files={"ds/s02": session(), "afile": "x\n"}),
