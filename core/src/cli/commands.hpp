@@ -3,6 +3,7 @@
 #pragma once
 
 #include <boost/program_options.hpp>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,12 @@ boost::program_options::variables_map parseArgs(const Args& args,
                                                 const boost::program_options::options_description& desc,
                                                 const boost::program_options::positional_options_description& positional,
                                                 bool& help);
+
+/// Prints a command's help: usage, a paragraph of what it does, an example, its exit codes and
+/// its options (with their defaults as written).
+void printCommandHelp(std::ostream& out, const std::string& usage, const std::string& what,
+                      const std::string& example, const std::string& exit_codes,
+                      const boost::program_options::options_description& desc);
 
 int pluginsCommand(const Args& args);
 int fkCommand(const Args& args);
