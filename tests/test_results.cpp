@@ -38,7 +38,7 @@ TEST_CASE("write and read back a result tree") {
   changed.groups["g"].datasets["m"].numbers[4] = 5.5;
   const auto diffs = compareResults(changed, root, {});
   REQUIRE(diffs.size() == 1);
-  CHECK(diffs[0] == "/g/m[4]: 5.5 vs 5 (|diff| 0.5 > tol 6e-09)");
+  CHECK(diffs[0] == "/g/m[1, 1]: 5.5 vs 5 (|diff| 0.5 > tol 6e-09)");
 
   // It was read back above, so it is now an input of this process: never replaced, even with force.
   CHECK_THROWS_WITH_AS(writeResultFile(path, root, true),

@@ -199,7 +199,7 @@ check(rc == 0 and "1 compared, 0 differ" in so, f"check self: {rc} {so}")
 other = os.path.join(TMP, "other.h5")
 run("run", "configs/demo.json", "-o", other, "--set", "/calibrate/touches=" + json.dumps([f"C{k}" for k in range(1, 12)]))
 rc, so, se = run("check", other, "--against", demo)
-check(rc == 1 and "/calibrate/values[0]" in so and "1 differ" in so, f"check differs: {rc} {so[:2000]}")
+check(rc == 1 and "/calibrate/values[shoulder_height]" in so and "1 differ" in so, f"check differs: {rc} {so[:2000]}")
 
 # --- error cases, exact messages
 rc, so, se = run("run", "configs/demo.json", "-o", demo)

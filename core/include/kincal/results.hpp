@@ -77,18 +77,50 @@ void writeResultFile(OutputFile& out, const ResultGroup& root);
 /// IoError naming the file, the object and the HDF5 error stack.
 ResultGroup readResultFile(const std::string& path);
 
+/// A tolerance for the values whose path matches `pattern` (a glob: `*` any characters, `?` one;
+/// matched against the object path `/group/name`, `/group/@attribute`, and each element's named
+/// path `/group/name[label]`): |a − b| ≤ atol + rtol·|b|, in `unit`. The unit must be the
+/// value's when that is known (the dataset's `units`, by name for mixed datasets, by suffix for
+/// attributes such as `miss_mm`); `where` names the rule in messages (file and JSON pointer).
+struct Tolerance {
+  std::string pattern, unit, where;
+  double atol = 0.0, rtol = 0.0;
+};
+
 /// Options of `compareResults`.
 struct CompareOptions {
   double rtol = 1e-9;  ///< relative tolerance
   double atol = 1e-9;  ///< absolute tolerance: |a − b| ≤ atol + rtol·|b| agrees
   /// Attributes and datasets left out of the comparison (by name, anywhere): run-dependent.
   std::vector<std::string> ignore = {"created_utc", "seconds", "kincal_version"};
+  /// Path patterns (globs as in Tolerance): when not empty, only matching objects are compared.
+  std::vector<std::string> only;
+  /// Path patterns left out (a group that matches is left out whole).
+  std::vector<std::string> skip;
+  /// Per-quantity tolerances; the first that matches a value applies, else atol/rtol.
+  std::vector<Tolerance> tolerances;
+  /// Attributes that describe how a value was reached rather than the value (reported apart).
+  std::vector<std::string> metadata = {"iterations", "evaluations", "termination", "passes",
+                                       "solver_version", "sensor_version", "version"};
 };
 
-/// Compares two trees value by value; returns one line per difference (empty when they agree):
-/// `/identify/values[2]: 315.18 vs 315.19 (|diff| 0.01 > tol 3.2e-07)`, missing objects, shapes,
-/// kinds, units. NaN equals NaN.
+/// What `compareResultTrees` found: differences in values, and in metadata, one line each.
+struct CompareReport {
+  std::vector<std::string> values, metadata;
+};
+
+/// Compares two trees value by value: `/identify/values[forearm]: 315.18 vs 315.19 (|diff| 0.01 >
+/// tol 3.2e-07)`, missing objects, shapes, kinds, units. Elements are named where the file
+/// names them (estimated names, touch and axis, joint, session, sample); `@config` (JSON) is
+/// compared key by key, by JSON pointer. NaN equals NaN. Throws InputError when a tolerance's
+/// unit is not the value's.
+CompareReport compareResultTrees(const ResultGroup& result, const ResultGroup& golden, const CompareOptions& options);
+
+/// The lines of `compareResultTrees`, values then metadata (empty when they agree).
 std::vector<std::string> compareResults(const ResultGroup& result, const ResultGroup& golden,
                                         const CompareOptions& options);
+
+/// Whether `text` matches the glob `pattern` (`*` any characters, `?` one).
+bool globMatch(const std::string& pattern, const std::string& text);
 
 }  // namespace kincal
