@@ -129,9 +129,9 @@ cases = [
     (["fk", "--model", "dh6", "--q", "0,0,0,0,0"],
      "kincal fk: --q: wrong number of joint values for dh6; expected 6, got 5\n"),
     (["fk", "--model", "dh6", "--q", "0,0,zero,0,0,0"],
-     'kincal fk: --q: value 3 "zero" is not a number; expected a finite angle in rad\n'),
+     'kincal fk: --q: value 3 "zero" is not an angle; expected rad, or 90deg, pi/2, -3*pi/4\n'),
     (["fk", "--model", "dh6", "--q", "0,0,nan,0,0,0"],
-     'kincal fk: --q: value 3 "nan" is not a number; expected a finite angle in rad\n'),
+     'kincal fk: --q: value 3 "nan" is not an angle; expected rad, or 90deg, pi/2, -3*pi/4\n'),
     (["fk", "--model", "dh6", "--q", "0,0,0,0,0,0", "--param", "forarm=300"],
      'kincal fk: --param: unknown parameter "forarm" for dh6; known: shoulder_height (d1), shoulder_offset (a1), '
      'upper_arm (a3), forearm (a4), club (d6)\n'),
@@ -142,7 +142,7 @@ cases = [
     (["fk", "--model", "dh7", "--q", "0"],
      'kincal fk: unknown model plugin "dh7"; known: dh11, dh12, dh4, dh6, dh_table\n'),
     (["fk", "--q", "0"], "kincal fk: --model is required\nusage: kincal fk --model NAME --q Q1,Q2,... "
-                         "[--param NAME=VALUE]... [--table FILE] [--json]\n"),
+                         "[--param NAME=VALUE]... [--table FILE] [--plugin-dir DIR]... [--json]\n"),
 ]
 for args, expected in cases:
     rc, out, err = run(*args)

@@ -139,8 +139,8 @@ int checkCommand(const Args& args) {
                      "kincal check RESULT --against GOLDEN [--rtol R] [--atol A] [--only PATTERN]... "
                      "[--ignore PATTERN]... [--tolerances FILE]",
                      kCheckHelp,
-                     "kincal check out/s02.h5 --against tests/golden/gyro_adc_ceres_lm/s02.h5 --tolerances "
-                     "tests/golden/gyro_adc_ceres_lm/tolerances.json --ignore '/runs*'",
+                     "kincal check results/batch --against tests/golden/gyro_adc_ceres_lm --tolerances "
+                     "tests/golden/gyro_adc_ceres_lm/tolerances.json --ignore '/trajectory/truth_*'",
                      "0 every value agrees; 1 some value differs (or a file is missing); 2 bad usage or input "
                      "(also: a tolerance whose unit is not the value's)",
                      desc);

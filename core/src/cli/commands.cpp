@@ -32,6 +32,32 @@ bool parseNumber(const std::string& text, double& out) {
   return end == text.c_str() + text.size() && errno != ERANGE && std::isfinite(out);
 }
 
+constexpr double kPiValue = 3.14159265358979323846;
+
+/// A joint value as the DH tables write angles: a number (rad), "90deg", "pi", "-pi/2", "3*pi/4".
+bool parseAngleText(const std::string& text, double& out) {
+  if (parseNumber(text, out)) return true;
+  if (text.size() > 3 && text.compare(text.size() - 3, 3, "deg") == 0) {
+    double deg = 0;
+    if (!parseNumber(text.substr(0, text.size() - 3), deg)) return false;
+    out = deg * kPiValue / 180.0;
+    return true;
+  }
+  std::string t = text;
+  double sign = 1.0;
+  if (!t.empty() && (t[0] == '-' || t[0] == '+')) {
+    sign = t[0] == '-' ? -1.0 : 1.0;
+    t = t.substr(1);
+  }
+  const std::size_t pi = t.find("pi");
+  if (pi == std::string::npos) return false;
+  double factor = 1.0, divisor = 1.0;
+  if (pi > 0 && (t[pi - 1] != '*' || !parseNumber(t.substr(0, pi - 1), factor))) return false;
+  const std::string rest = t.substr(pi + 2);
+  if (!rest.empty() && (rest[0] != '/' || !parseNumber(rest.substr(1), divisor) || divisor == 0.0)) return false;
+  out = sign * factor * kPiValue / divisor;
+  return true;
+}
 
 void loadPlugins(PluginRegistry& registry, const std::vector<std::string>& dirs) {
   registry.scanDefault();
@@ -52,13 +78,16 @@ po::variables_map parseArgs(const Args& args, const po::options_description& des
 }
 
 int pluginsCommand(const Args& args) {
-  po::options_description desc("kincal plugins");
+  po::options_description desc("options");
   desc.add_options()("json", "print one JSON object")("plugin-dir", po::value<std::vector<std::string>>(),
                                                       "also scan this folder (repeatable)");
   bool help = false;
   const auto vm = parseArgs(args, desc, {}, help);
   if (help) {
-    std::cout << "usage: kincal plugins [--json] [--plugin-dir DIR]...\n\n" << desc;
+    printCommandHelp(std::cout, "kincal plugins [--json] [--plugin-dir DIR]...",
+                     "Lists every model, solver and sensor plugin kincal finds, with its version and a one-line summary. It searches the build's plugin folder (installed: <prefix>/lib/kincal/plugins), then each folder of KINCAL_PLUGIN_PATH (colon-separated), then every --plugin-dir. --json prints one object: the plugin API version, the search path and, per plugin, its kind, name, version, summary, file and build id.",
+                     "kincal plugins --json --plugin-dir build-elbow",
+                     "0 listed; 2 bad usage, or a plugin file that cannot be loaded (named)", desc);
     return 0;
   }
   PluginRegistry registry;
@@ -90,9 +119,9 @@ int pluginsCommand(const Args& args) {
 }
 
 int fkCommand(const Args& args) {
-  po::options_description desc("kincal fk");
+  po::options_description desc("options");
   desc.add_options()("model", po::value<std::string>(), "model plugin name (dh12, dh11, dh6, dh4, dh_table)")(
-      "q", po::value<std::string>(), "joint values, rad, comma-separated (one per DOF)")(
+      "q", po::value<std::string>(), "joint values, comma-separated (one per DOF): rad, or 90deg, pi/2, -3*pi/4")(
       "param", po::value<std::vector<std::string>>(), "NAME=VALUE body parameter in mm (repeatable; aliases too)")(
       "table", po::value<std::string>(), "JSON model description for --model dh_table")(
       "plugin-dir", po::value<std::vector<std::string>>(), "also scan this plugin folder (repeatable)")(
@@ -100,8 +129,10 @@ int fkCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, {}, help);
   if (help) {
-    std::cout << "usage: kincal fk --model NAME --q Q1,Q2,... [--param NAME=VALUE]... [--table FILE] [--json]\n\n"
-              << desc;
+    printCommandHelp(std::cout, "kincal fk --model NAME --q Q1,Q2,... [--param NAME=VALUE]... [--table FILE] [--plugin-dir DIR]... [--json]",
+                     "Forward kinematics of a model at one posture: the end transform base_T_end and the origin of every joint frame (mm). Body parameters are the model's defaults unless --param sets them (mm, by name or thesis alias). Joint values are rad, or written as the DH tables write angles: 90deg, pi/2, -3*pi/4. --json prints exactly one object (mm, rad).",
+                     "kincal fk --model dh6 --q 0,0,0,90deg,0,0 --param forearm=300 --json",
+                     "0 printed; 2 bad usage or input (unknown model or parameter, a value that is not a number, the wrong number of joint values)", desc);
     return 0;
   }
   if (!vm.count("model")) throw UsageError{"--model is required"};
@@ -127,8 +158,8 @@ int fkCommand(const Args& args) {
       const std::size_t comma = text.find(',', start);
       const std::string item = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
       double v = 0;
-      if (!parseNumber(item, v)) {
-        throw InputError(format("--q: value %d \"%s\" is not a number; expected a finite angle in rad", index,
+      if (!parseAngleText(item, v)) {
+        throw InputError(format("--q: value %d \"%s\" is not an angle; expected rad, or 90deg, pi/2, -3*pi/4", index,
                                 item.c_str()));
       }
       q_values.push_back(v);

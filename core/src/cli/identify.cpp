@@ -24,7 +24,7 @@ namespace {
 constexpr const char* kUsage =
     "kincal identify --model NAME --touches FILE.json [--free a,b,...] [--solver NAME] [--option "
     "KEY=VALUE]... [--angle-sigma RAD] [--position-sigma MM] [--errors-in-variables] "
-    "[--prior-stature MM] [--initial FILE.json] [--json]";
+    "[--prior-stature MM] [--initial FILE.json] [--plugin-dir DIR]... [--json]";
 
 std::vector<std::string> splitList(const std::string& text) {
   std::vector<std::string> out;
@@ -144,7 +144,7 @@ nlohmann::ordered_json number(double v) {
 }  // namespace
 
 int identifyCommand(const Args& args) {
-  po::options_description desc("kincal identify");
+  po::options_description desc("options");
   desc.add_options()("model", po::value<std::string>(),
                      "model plugin name (dh6, dh4, dh11, dh12, ...)")(
       "touches", po::value<std::string>(),
@@ -172,7 +172,10 @@ int identifyCommand(const Args& args) {
   po::store(po::command_line_parser(args).options(desc).run(), vm);
   po::notify(vm);
   if (vm.count("help")) {
-    std::cout << "usage: " << kUsage << "\n\n" << desc;
+    printCommandHelp(std::cout, kUsage,
+                     "Identifies body lengths from a touch file (per touch: the known position of the point touched, mm, and the joint angles, rad) by least squares on the model, and prints the estimate ± 1σ, the diagnostics (singular values, condition, O1, O3, residuals per touch) and the solver's report. With --angle-sigma and --position-sigma (or each touch's q_spread and position_sigma_mm) the noise model is known and σ absolute; --prior-stature adds the anthropometric prior (a MAP estimate); --errors-in-variables estimates the true angles too. What the touches cannot identify is refused, by name.",
+                     "kincal identify --model dh6 --touches touches.json --angle-sigma 0.01 --position-sigma 1 --prior-stature 1750 --json",
+                     "0 identified; 2 bad usage or input; 3 not identifiable (named) or the solver did not converge", desc);
     return kExitOk;
   }
   if (!vm.count("model")) throw UsageError{"--model is required"};

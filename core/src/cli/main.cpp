@@ -13,6 +13,10 @@
 #include "kincal/error.hpp"
 #include "kincal/output_file.hpp"
 
+namespace kincal::cli {
+int schemaCommand(const Args& args);  // schema.cpp
+}  // namespace kincal::cli
+
 namespace {
 
 struct Command {
@@ -25,18 +29,18 @@ struct Command {
 const Command kCommands[] = {
     {"plugins", "kincal plugins [--json] [--plugin-dir DIR]...", "list the model, solver and sensor plugins found",
      kincal::cli::pluginsCommand},
-    {"fk", "kincal fk --model NAME --q Q1,Q2,... [--param NAME=VALUE]... [--table FILE] [--json]",
+    {"fk", "kincal fk --model NAME --q Q1,Q2,... [--param NAME=VALUE]... [--table FILE] [--plugin-dir DIR]... [--json]",
      "forward kinematics: the end transform and every joint origin (mm, rad)", kincal::cli::fkCommand},
     {"identify",
      "kincal identify --model NAME --touches FILE.json [--free a,b,...] [--solver NAME] [--option KEY=VALUE]... [--json]",
      "identify body lengths from touches (estimate ± 1σ, diagnostics, solver report)", kincal::cli::identifyCommand},
     {"simulate", "kincal simulate CONFIG -o DIR [--force] [--only ID]... [--plugin-dir DIR]...",
      "simulate sessions of virtual subjects with known truth", kincal::cli::simulateCommand},
-    {"read-sensor", "kincal read-sensor FILE [--json | --csv]", "show what kincal reads from a .lvm or CSV sensor file",
+    {"read-sensor", "kincal read-sensor FILE [--json | --csv] [--decimal-separator . | ,] [--allow-non-finite]", "show what kincal reads from a .lvm or CSV sensor file",
      kincal::cli::readSensorCommand},
-    {"run", "kincal run CONFIG [-o OUT.h5] [--set /json/pointer=VALUE]... [--force]",
+    {"run", "kincal run CONFIG [-o OUT.h5] [--set /json/pointer=VALUE]... [--force] [-q]",
      "identify, calibrate and reconstruct the swing from a config; write HDF5", kincal::cli::runCommand},
-    {"compare", "kincal compare CONFIG --solvers a,b,name@{json},... [-o OUT.h5] [--set /ptr=VALUE]... [--force]",
+    {"compare", "kincal compare CONFIG --solvers a,b,name@{json},... [--repeat N] [-o OUT.h5] [--set /ptr=VALUE]... [--force]",
      "solve one config with several solvers side by side", kincal::cli::compareCommand},
     {"batch", "kincal batch DATASET -o DIR [-j N] [--config CONFIG] [--set /ptr=VALUE]... [--shard I/N|slurm] [--resume] [--force]",
      "run every session of a dataset; one result each plus summary.csv and summary.h5", kincal::cli::batchCommand},
@@ -48,9 +52,11 @@ const Command kCommands[] = {
     {"study",
      "kincal study STUDY.json -o OUT.h5 [--force] [--subjects N] [--seed S] [--only-cell NAME]... [-j N] [--json]",
      "Monte-Carlo accuracy study over virtual subjects (profiles x protocols x noise levels)", kincal::cli::studyCommand},
-    {"check", "kincal check RESULT --against GOLDEN [--rtol R] [--atol A]",
+    {"check", "kincal check RESULT --against GOLDEN [--rtol R] [--atol A] [--only PATTERN]... [--ignore PATTERN]... [--tolerances FILE]",
      "compare result files (or folders) value by value", kincal::cli::checkCommand},
     {"inspect", "kincal inspect RESULT [--tree]", "a readable summary of a result file", kincal::cli::inspectCommand},
+    {"schema", "kincal schema config|session|touches", "the JSON Schema of a run config, a session.json or a touch file",
+     kincal::cli::schemaCommand},
 };
 
 void printHelp(std::ostream& out) {

@@ -30,7 +30,7 @@ json loadRunConfig(const std::string& path, const std::vector<std::string>& sets
 }
 
 int runCommand(const Args& args) {
-  po::options_description desc("kincal run");
+  po::options_description desc("options");
   desc.add_options()("config", po::value<std::string>(), "run config (JSON)")(
       "output,o", po::value<std::string>(), "result file (HDF5); default: the config's output")(
       "set", po::value<std::vector<std::string>>(), "override /json/pointer=VALUE (VALUE as JSON, else a string)")(
@@ -40,7 +40,10 @@ int runCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: kincal run CONFIG [-o OUT.h5] [--set /ptr=VALUE]... [--force]\n\n" << desc;
+    printCommandHelp(std::cout, "kincal run CONFIG [-o OUT.h5] [--set /json/pointer=VALUE]... [--force] [-q]",
+                     "Runs one config through the pipeline on one session: identify, calibrate, trajectory (each stage optional), and writes the result file (HDF5: to OUT.h5.tmp, renamed on success; an existing file only with --force; a failed run leaves no file). Prints the lengths ± 1σ (with truth and error when known), the miss at the ball, the impact speed, the swing plane and the solve times; -q prints nothing on success. --set changes one key of the config (VALUE as JSON, else a string).",
+                     "kincal run configs/demo.json -o results/demo.h5 --set /solver/plugin=nlopt_simplex",
+                     "0 done; 2 bad usage or input (the message names the JSON pointer, file or line); 3 not identifiable or not converged", desc);
     return kExitOk;
   }
   if (!vm.count("config")) throw UsageError{"CONFIG is required"};
@@ -77,14 +80,17 @@ int runCommand(const Args& args) {
 }
 
 int inspectCommand(const Args& args) {
-  po::options_description desc("kincal inspect");
+  po::options_description desc("options");
   desc.add_options()("result", po::value<std::string>(), "result file (HDF5)")("tree", "list every object");
   po::positional_options_description positional;
   positional.add("result", 1);
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: kincal inspect RESULT [--tree]\n\n" << desc;
+    printCommandHelp(std::cout, "kincal inspect RESULT [--tree]",
+                     "Prints a readable summary of a result file: its provenance, the input files with their SHA-256, the model, each stage's values ± 1σ (truth and error when known, values on a bound flagged) and the trajectory's figures; --tree lists every attribute and dataset.",
+                     "kincal inspect results/demo.h5 --tree",
+                     "0 printed; 2 bad usage, or not a readable result file", desc);
     return kExitOk;
   }
   if (!vm.count("result")) throw UsageError{"RESULT is required"};

@@ -40,7 +40,7 @@ const char* const kSimulateUsage = "kincal simulate CONFIG -o DIR [--force] [--o
 }  // namespace
 
 int simulateCommand(const Args& args) {
-  po::options_description desc("kincal simulate");
+  po::options_description desc("options");
   desc.add_options()("config", po::value<std::string>(), "simulate config (JSON)")(
       "output,o", po::value<std::string>(), "dataset folder to write (one sub-folder per session)")(
       "force", "overwrite sessions that exist already")(
@@ -51,7 +51,10 @@ int simulateCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: " << kSimulateUsage << "\n\n" << desc;
+    printCommandHelp(std::cout, kSimulateUsage,
+                     "Writes one session folder per virtual subject of a simulate config (session.json, the recording as raw ADC counts or joint angles, and truth.json with the subject's true lengths, offsets and sensor errors), and a dataset.json listing them. The same config and seed give the same bytes; the shipped data/samples/ is made this way.",
+                     "kincal simulate configs/simulate_demo.json -o data/samples/ --force",
+                     "0 written; 2 bad usage or input (a bad config writes nothing; an existing session needs --force)", desc);
     return kExitOk;
   }
   if (!vm.count("config")) throw UsageError{"CONFIG is required"};
@@ -185,7 +188,7 @@ int simulateCommand(const Args& args) {
 }
 
 int readSensorCommand(const Args& args) {
-  po::options_description desc("kincal read-sensor");
+  po::options_description desc("options");
   desc.add_options()("file", po::value<std::string>(), "a .lvm or .csv sensor file")(
       "json", "print one JSON object: format, segments, decimal separator, X columns, channels")(
       "csv", "print the data table as CSV (%.17g, '.' decimal separator, Comment column left out)")(
@@ -196,7 +199,10 @@ int readSensorCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: kincal read-sensor FILE [--json | --csv]\n\n" << desc;
+    printCommandHelp(std::cout, "kincal read-sensor FILE [--json | --csv] [--decimal-separator . | ,] [--allow-non-finite]",
+                     "Shows what kincal reads from a LabVIEW .lvm or a CSV sensor file: the format, segments, decimal separator, X columns and, per channel, its name, unit, number of samples and sampling step; --json the same as one object, --csv the data table itself (%.17g, '.' decimals, empty cells empty).",
+                     "kincal read-sensor data/samples/s01/recording.lvm --json",
+                     "0 read; 2 bad usage, or a file kincal refuses (the message names file:line)", desc);
     return kExitOk;
   }
   if (!vm.count("file")) throw UsageError{"FILE is required"};

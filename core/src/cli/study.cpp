@@ -55,7 +55,7 @@ constexpr double kCoverageZ = 1.96;
 /// The simulator that makes the sessions.
 const char* const kSimulator = "virtual_subject";
 const char* const kUsage =
-    "kincal study STUDY.json -o OUT.h5 [--force] [--subjects N] [--seed S] [--only-cell NAME] [-j "
+    "kincal study STUDY.json -o OUT.h5 [--force] [--subjects N] [--seed S] [--only-cell NAME]... [-j "
     "N] [--json] [--shard I/N|slurm | --merge SHARD.h5...]";
 
 // ---------------------------------------------------------------------------------------------
@@ -1213,7 +1213,7 @@ double readStudyShards(const std::vector<std::string>& files, const Study& st, c
 }  // namespace
 
 int studyCommand(const Args& args) {
-  po::options_description desc("kincal study");
+  po::options_description desc("options");
   desc.add_options()("study", po::value<std::string>(), "study config (JSON)")(
       "output,o", po::value<std::string>(), "result file (HDF5); default: the study's output")(
       "force", "overwrite an existing result file")("subjects", po::value<long long>(),
@@ -1233,7 +1233,10 @@ int studyCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: " << kUsage << "\n\n" << desc;
+    printCommandHelp(std::cout, kUsage,
+                     "A Monte-Carlo accuracy study: for each cell (sensor profile x touch protocol x optional noise level) it simulates N virtual subjects, runs the study's run config on each session and prints one row per cell (trials ok, failed and on a bound, the mean link error, the coverage of |error| <= 1.96σ, the RMS error per length and its ratio to the Cramér-Rao bound, the miss and the impact-speed error); every trial goes to the HDF5 file. Trial seeds depend only on the base seed, the cell and the trial, so any cell can be rerun alone (--only-cell).",
+                     "kincal study configs/study_smoke.json -o results/smoke.h5 -j 2",
+                     "0 done; 2 bad usage or input", desc);
     return kExitOk;
   }
   if (!vm.count("study")) throw UsageError{"STUDY is required"};
