@@ -68,7 +68,7 @@ bool completeRow(const fs::path& out_dir, const std::string& id, const BatchProv
 }  // namespace
 
 int batchCommand(const Args& args) {
-  po::options_description desc("kincal batch");
+  po::options_description desc("options");
   desc.add_options()("dataset", po::value<std::string>(), "dataset folder or dataset.json")(
       "output,o", po::value<std::string>(), "folder for the results")(
       "jobs,j", po::value<int>()->default_value(1), "sessions at a time")(
@@ -82,9 +82,10 @@ int batchCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: kincal batch DATASET -o DIR [-j N] [--config CONFIG] [--set /ptr=VALUE]... [--shard I/N|slurm] "
-                 "[--resume] [--force]\n\n"
-              << desc;
+    printCommandHelp(std::cout, "kincal batch DATASET -o DIR [-j N] [--config CONFIG] [--set /ptr=VALUE]... [--shard I/N|slurm] [--resume] [--force]",
+                     "Runs a config on every session of a dataset (a folder with dataset.json, a dataset.json, or a folder of */session.json), N at a time: one NAME.h5 per session, summary.csv and summary.h5. A bad session fails alone; progress goes to stderr. Without --config: dh6, gyro_adc, ceres_lm, identify on I1 and I2 with a 1750 mm stature prior, calibrate, trajectory.",
+                     "kincal batch data/samples --config configs/batch.json -o results/batch -j 2",
+                     "0 every session ok; 2 bad usage or input, or a session failed; 3 a session did not converge or is not identifiable", desc);
     return kExitOk;
   }
   if (!vm.count("dataset")) throw UsageError{"DATASET is required"};
@@ -175,6 +176,7 @@ int batchCommand(const Args& args) {
   std::atomic<std::size_t> next{0};
   std::size_t done = 0;
   const std::size_t to_run = sessions.size() - kept;
+  const auto batch_start = std::chrono::steady_clock::now();
   auto worker = [&]() {
     PluginRegistry registry;
     bool scanned = false;
@@ -232,9 +234,12 @@ int batchCommand(const Args& args) {
       }
       std::lock_guard<std::mutex> lock(mutex);
       ++done;
-      std::cerr << format("[%zu/%zu] %s: %s (%.2f s)%s%s\n", done, to_run, row.session.c_str(),
-                          row.status.c_str(), row.seconds, row.message.empty() ? "" : ": ",
-                          row.message.substr(0, row.message.find('\n')).c_str());
+      // Elapsed since the batch started, and what remains at the mean pace so far.
+      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - batch_start).count();
+      std::cerr << format("[%zu/%zu] %s: %s (%.2f s; elapsed %.1f s, about %.1f s left)%s%s\n", done, to_run,
+                          row.session.c_str(), row.status.c_str(), row.seconds, elapsed,
+                          elapsed / static_cast<double>(done) * static_cast<double>(to_run - done),
+                          row.message.empty() ? "" : ": ", row.message.substr(0, row.message.find('\n')).c_str());
       if (!row_problem.empty()) std::cerr << "kincal batch: " << row_problem << "\n";
     }
   };
