@@ -15,6 +15,7 @@ packages=(
   liborocos-kdl-dev
   libbenchmark-dev
   python3-h5py python3-numpy python3-scipy
+  python3-jsonschema
 )
 # --slurm: also a single-node Slurm and munge, for `make test-slurm` (not needed by `make test`).
 if [ "${1:-}" = "--slurm" ]; then

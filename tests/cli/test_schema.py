@@ -1,0 +1,124 @@
+#!/usr/bin/env python3
+"""kincal schema: the built-in schemas are docs/schema/'s; every shipped run config, session and touch
+file validates against them with a real validator (Debian's python3-jsonschema); and bad files fail
+both the schema and kincal's own parser. test_schema.py KINCAL SOURCE_DIR."""
+import copy
+import glob
+import json
+import os
+import shutil
+import sys
+
+import jsonschema
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from clitest import check, finish, run, scratch  # noqa: E402
+
+TMP = scratch("kincal_schema_")
+SCHEMAS = {}
+for name in ["config", "session", "touches"]:
+    path = f"docs/schema/{name}.schema.json"
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    rc, so, se = run("schema", name)
+    check(rc == 0 and so == text, f"kincal schema {name} is not {path}")
+    SCHEMAS[name] = json.loads(text)
+    jsonschema.Draft7Validator.check_schema(SCHEMAS[name])
+rc, so, se = run("schema", "recording")
+check(rc == 2 and se.startswith('kincal schema: unknown format "recording"; expected config, session or touches\n'),
+      f"schema recording: {rc} {se!r}")
+
+
+def errors(kind, doc):
+    return [e.message for e in jsonschema.Draft7Validator(SCHEMAS[kind]).iter_errors(doc)]
+
+
+def load(path):
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+# --- every shipped file validates
+OTHER_FORMATS = {"configs/simulate_demo.json", "configs/study.json", "configs/study_smoke.json"}  # not run configs
+run_configs = sorted(set(glob.glob("configs/*.json")) - OTHER_FORMATS) + sorted(glob.glob("tests/golden/*/config.json"))
+check(len(run_configs) >= 7, f"run configs: {run_configs}")
+for path in run_configs:
+    e = errors("config", load(path))
+    check(not e, f"{path}: {e}")
+sessions = sorted(glob.glob("data/samples/*/session.json"))
+check(len(sessions) == 3, f"sessions: {sessions}")
+for path in sessions:
+    e = errors("session", load(path))
+    check(not e, f"{path}: {e}")
+touch_files = sorted(glob.glob("examples/touches/*.json"))
+check(touch_files, "no shipped touch file")
+for path in touch_files:
+    e = errors("touches", load(path))
+    check(not e, f"{path}: {e}")
+    rc, so, se = run("identify", "--model", "dh6", "--touches", path)
+    check(rc == 0 and "shoulder_height       1449.99" in so, f"identify {path}: {rc} {se}")
+
+# --- bad files fail the schema and kincal's parser, each with its JSON pointer
+base = load("configs/compare.json")
+
+
+def bad_config(name, change, message):
+    doc = copy.deepcopy(base)
+    change(doc)
+    path = os.path.join(TMP, name + ".json")
+    with open(path, "w") as f:
+        json.dump(doc, f)
+    check(errors("config", doc), f"the schema takes the bad config {name}")
+    rc, so, se = run("run", path, "-o", os.path.join(TMP, name + ".h5"))
+    check(rc == 2 and message in se, f"kincal takes the bad config {name}: {rc} {se!r}")
+
+
+bad_config("method", lambda d: d["identify"].update(method="drect"), '/identify/method: unknown method "drect"')
+bad_config("min_touches", lambda d: d["calibrate"].update(min_touches=0), "/calibrate/min_touches: expected 1 or more, got 0")
+bad_config("colour", lambda d: d.update(colour=1), "/colour: unknown key")
+bad_config("stature", lambda d: d["identify"]["prior"].update(stature_mm=500),
+           "/identify/prior/stature_mm: expected 1000..2500 mm, got 500")
+bad_config("impact", lambda d: d["trajectory"].update(impact="nearest"), '/trajectory/impact: unknown impact rule "nearest"')
+
+session = load("data/samples/s02/session.json")
+
+
+def bad_session(name, change, message):
+    folder = os.path.join(TMP, name)
+    shutil.copytree("data/samples/s02", folder)
+    doc = copy.deepcopy(session)
+    change(doc)
+    with open(os.path.join(folder, "session.json"), "w") as f:
+        json.dump(doc, f)
+    check(errors("session", doc), f"the schema takes the bad session {name}")
+    cfg = copy.deepcopy(base)
+    cfg["sensor"] = {"plugin": "gyro_adc", "session": os.path.join(folder, "session.json")}
+    cfg_path = os.path.join(folder, "config.json")
+    with open(cfg_path, "w") as f:
+        json.dump(cfg, f)
+    rc, so, se = run("run", cfg_path, "-o", os.path.join(folder, "out.h5"))
+    check(rc == 2 and message in se, f"kincal takes the bad session {name}: {rc} {se!r}")
+
+
+bad_session("position", lambda d: d["touches"][0].update(position_mm=[1, 2]), "/touches/0/position_mm")
+bad_session("colour", lambda d: d.update(colour=1), "/colour")
+bad_session("values", lambda d: d["channels"]["ai0"].update(values="amps"), "/channels/ai0/values")
+bad_session("version", lambda d: d.update(schema_version=2), "/schema_version")
+
+
+def bad_touches(name, doc, message):
+    path = os.path.join(TMP, name + ".touches.json")
+    with open(path, "w") as f:
+        json.dump(doc, f)
+    check(errors("touches", doc), f"the schema takes the bad touch file {name}")
+    rc, so, se = run("identify", "--model", "dh6", "--touches", path)
+    check(rc == 2 and message in se, f"kincal takes the bad touch file {name}: {rc} {se!r}")
+
+
+q = [0, 0, 0, 0, 0, 0]
+bad_touches("target", {"touches": [{"id": "T1", "target": [1, 2], "q": q}]}, "/touches/0/target: expected 3 numbers")
+bad_touches("no_q", {"touches": [{"id": "T1", "target": [1, 2, 3]}]}, "/touches/0/q: missing")
+bad_touches("key", {"touches": [{"id": "T1", "target": [1, 2, 3], "q": q, "colour": 1}]}, "/touches/0/colour: unknown key")
+bad_touches("top", {"touch": []}, 'expected {"touches": [...]}')
+
+finish()
