@@ -145,6 +145,19 @@ pattern = re.compile(r"^\[([123])/3\] s0[123]: ok \(\d+\.\d\d s; elapsed \d+\.\d
 check(rc == 0 and len(lines) == 3 and all(pattern.match(l) for l in lines) and lines[-1].endswith(
     "about 0.0 s left)"), f"batch progress: {rc} {se!r}")
 
+# --- simulate -j: progress lines, and the same bytes as the shipped samples
+sim = os.path.join(TMP, "sim")
+rc, so, se = run("simulate", "configs/simulate_demo.json", "-o", sim, "-j", "2")
+lines = se.splitlines()
+pattern = re.compile(r"^\[[123]/3\] s0[123]: ok \(\d+\.\d\d s; elapsed \d+\.\d s, about \d+\.\d s left\)$")
+check(rc == 0 and len(lines) == 3 and all(pattern.match(l) for l in lines), f"simulate -j 2: {rc} {se!r}")
+for name in ["dataset.json"] + [f"s0{k}/{f}" for k in (1, 2, 3) for f in ("session.json", "truth.json", "joint_angles.csv")] + [
+        "s01/recording.lvm", "s02/recording.lvm", "s03/recording.csv"]:
+    with open(os.path.join(sim, name), "rb") as f1, open(os.path.join("data/samples", name), "rb") as f2:
+        check(f1.read() == f2.read(), f"simulate -j 2: {name} differs from data/samples")
+rc, so, se = run("simulate", "configs/simulate_demo.json", "-o", sim, "-j", "0")
+check(rc == 2 and se.startswith("kincal simulate: -j: expected 1..256, got 0\n"), f"simulate -j 0: {se!r}")
+
 # --- fk --q takes angles as the DH tables write them
 rc, rad, se = run("fk", "--model", "dh6", "--q", "0,0,0,1.5707963267948966,0,-0.7853981633974483", "--json")
 for q in ["0,0,0,90deg,0,-45deg", "0,0,0,pi/2,0,-pi/4", "0,0,0,0.5*pi,0,-1*pi/4"]:

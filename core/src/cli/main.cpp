@@ -34,7 +34,7 @@ const Command kCommands[] = {
     {"identify",
      "kincal identify --model NAME --touches FILE.json [--free a,b,...] [--solver NAME] [--option KEY=VALUE]... [--json]",
      "identify body lengths from touches (estimate ± 1σ, diagnostics, solver report)", kincal::cli::identifyCommand},
-    {"simulate", "kincal simulate CONFIG -o DIR [--force] [--only ID]... [--plugin-dir DIR]...",
+    {"simulate", "kincal simulate CONFIG -o DIR [-j N] [--force] [--only ID]... [--plugin-dir DIR]...",
      "simulate sessions of virtual subjects with known truth", kincal::cli::simulateCommand},
     {"read-sensor", "kincal read-sensor FILE [--json | --csv] [--decimal-separator . | ,] [--allow-non-finite]", "show what kincal reads from a .lvm or CSV sensor file",
      kincal::cli::readSensorCommand},

@@ -1,6 +1,11 @@
 // The sensor subcommands: `kincal simulate CONFIG -o DIR` and `kincal read-sensor FILE`.
+#include <atomic>
 #include <boost/program_options.hpp>
+#include <chrono>
 #include <cstdio>
+#include <exception>
+#include <mutex>
+#include <thread>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -35,7 +40,66 @@ bool holds(const fs::path& path, const std::string& bytes) {
   return !in.bad() && have == bytes;
 }
 
-const char* const kSimulateUsage = "kincal simulate CONFIG -o DIR [--force] [--only ID]... [--plugin-dir DIR]...";
+const char* const kSimulateUsage =
+    "kincal simulate CONFIG -o DIR [-j N] [--force] [--only ID]... [--plugin-dir DIR]...";
+
+/// One subject to simulate: its merged description, its model, where it sits in the config.
+struct SimulationJob {
+  json subject;
+  ModelDescription model;
+  std::string where;
+};
+
+/// Simulates every job, `jobs` at a time (one plugin registry and simulator per thread), with a
+/// progress line on stderr per subject done. The sessions keep the jobs' order, so the bytes do
+/// not depend on `jobs`; the first failing subject (in config order) is rethrown.
+std::vector<SimulatedSession> simulateAll(const std::vector<SimulationJob>& work, int jobs,
+                                          const std::string& plugin_name,
+                                          const std::vector<std::string>& plugin_dirs) {
+  std::vector<SimulatedSession> out(work.size());
+  std::vector<std::exception_ptr> errors(work.size());
+  std::atomic<std::size_t> next{0};
+  std::mutex mutex;
+  std::size_t done = 0;
+  const auto start = std::chrono::steady_clock::now();
+  auto worker = [&]() {
+    std::shared_ptr<SensorPlugin> simulator;
+    PluginRegistry registry;
+    while (true) {
+      const std::size_t i = next++;
+      if (i >= work.size()) return;
+      const auto t0 = std::chrono::steady_clock::now();
+      std::string status = "ok";
+      try {
+        if (!simulator) {
+          registry.scanDefault();
+          for (const auto& d : plugin_dirs) registry.scan(d, true);
+          simulator = registry.createAs<SensorPlugin>(PluginKind::kSensor, plugin_name);
+        }
+        out[i] = simulator->simulate(work[i].model, work[i].subject, work[i].where);
+      } catch (...) {
+        errors[i] = std::current_exception();
+        status = "error";
+      }
+      const auto now = std::chrono::steady_clock::now();
+      std::lock_guard<std::mutex> lock(mutex);
+      ++done;
+      const double elapsed = std::chrono::duration<double>(now - start).count();
+      std::cerr << format("[%zu/%zu] %s: %s (%.2f s; elapsed %.1f s, about %.1f s left)\n", done, work.size(),
+                          work[i].subject.value("id", std::string("?")).c_str(), status.c_str(),
+                          std::chrono::duration<double>(now - t0).count(), elapsed,
+                          elapsed / static_cast<double>(done) * static_cast<double>(work.size() - done));
+    }
+  };
+  std::vector<std::thread> threads;
+  const std::size_t count = std::min<std::size_t>(static_cast<std::size_t>(jobs), work.size());
+  for (std::size_t t = 0; t < count; ++t) threads.emplace_back(worker);
+  for (auto& t : threads) t.join();
+  for (const auto& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+  return out;
+}
 
 }  // namespace
 
@@ -43,6 +107,7 @@ int simulateCommand(const Args& args) {
   po::options_description desc("options");
   desc.add_options()("config", po::value<std::string>(), "simulate config (JSON)")(
       "output,o", po::value<std::string>(), "dataset folder to write (one sub-folder per session)")(
+      "jobs,j", po::value<int>()->default_value(1), "subjects at a time (the bytes do not depend on it)")(
       "force", "overwrite sessions that exist already")(
       "only", po::value<std::vector<std::string>>(), "simulate only this subject id (repeatable)")(
       "plugin-dir", po::value<std::vector<std::string>>(), "also scan this plugin folder (repeatable)");
@@ -59,6 +124,8 @@ int simulateCommand(const Args& args) {
   }
   if (!vm.count("config")) throw UsageError{"CONFIG is required"};
   if (!vm.count("output")) throw UsageError{"-o DIR is required"};
+  const int jobs = vm["jobs"].as<int>();
+  if (jobs < 1 || jobs > 256) throw UsageError{format("-j: expected 1..256, got %d", jobs)};
   const std::string config_path = vm["config"].as<std::string>();
   const fs::path out_dir = vm["output"].as<std::string>();
 
@@ -95,17 +162,17 @@ int simulateCommand(const Args& args) {
 
   PluginRegistry registry;
   registry.scanDefault();
-  if (vm.count("plugin-dir")) {
-    for (const auto& d : vm["plugin-dir"].as<std::vector<std::string>>()) registry.scan(d, true);
-  }
+  std::vector<std::string> plugin_dirs;
+  if (vm.count("plugin-dir")) plugin_dirs = vm["plugin-dir"].as<std::vector<std::string>>();
   if (config.contains("plugin_dirs")) {
     const json& dirs = config["plugin_dirs"];
     if (!dirs.is_array()) throw ConfigError(where + "/plugin_dirs: expected an array of folders");
     for (std::size_t k = 0; k < dirs.size(); ++k) {
       if (!dirs[k].is_string()) throw ConfigError(where + format("/plugin_dirs/%zu: expected a folder name", k));
-      registry.scan(dirs[k].get<std::string>(), true);
+      plugin_dirs.push_back(dirs[k].get<std::string>());
     }
   }
+  for (const auto& d : plugin_dirs) registry.scan(d, true);
   auto simulator = registry.createAs<SensorPlugin>(PluginKind::kSensor, plugin_name);
   if (!simulator->canSimulate()) {
     throw ConfigError(where + "/sensor/plugin: \"" + plugin_name + "\" cannot simulate (hint: use \"virtual_subject\")");
@@ -114,7 +181,7 @@ int simulateCommand(const Args& args) {
   if (vm.count("only")) only = vm["only"].as<std::vector<std::string>>();
 
   // Simulate everything first, so a bad subject writes nothing.
-  std::vector<SimulatedSession> sessions;
+  std::vector<SimulationJob> work;
   std::vector<std::string> ids;
   for (std::size_t k = 0; k < config["subjects"].size(); ++k) {
     const std::string pointer = format("/subjects/%zu", k);
@@ -131,10 +198,10 @@ int simulateCommand(const Args& args) {
       throw ConfigError(where + pointer + "/model: expected a model plugin name (here or in /defaults), e.g. \"dh6\"");
     }
     auto model_plugin = registry.createModel(subject["model"].get<std::string>());
-    const ModelDescription model = model_plugin->describe(json::object(), where + pointer + "/model");
-    sessions.push_back(simulator->simulate(model, subject, where + pointer));
+    work.push_back({subject, model_plugin->describe(json::object(), where + pointer + "/model"), where + pointer});
   }
-  if (sessions.empty()) throw UsageError{"--only matched no subject id of the config"};
+  if (work.empty()) throw UsageError{"--only matched no subject id of the config"};
+  const std::vector<SimulatedSession> sessions = simulateAll(work, jobs, plugin_name, plugin_dirs);
 
   // An existing session is overwritten only when asked, or when it holds exactly these bytes
   // (then rerunning the same config is a no-op, as the same seed gives the same bytes).
