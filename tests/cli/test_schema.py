@@ -121,4 +121,38 @@ bad_touches("no_q", {"touches": [{"id": "T1", "target": [1, 2, 3]}]}, "/touches/
 bad_touches("key", {"touches": [{"id": "T1", "target": [1, 2, 3], "q": q, "colour": 1}]}, "/touches/0/colour: unknown key")
 bad_touches("top", {"touch": []}, 'expected {"touches": [...]}')
 
+# --- kincal config --defaults: every default filled in, valid, and the same run
+rc, so, se = run("config", "--defaults", "configs/compare.json")
+check(rc == 0, f"config --defaults: {rc} {se}")
+d = json.loads(so)
+check(list(d) == ["schema_version", "notes", "model", "sensor", "solver", "identify", "calibrate", "trajectory"],
+      f"keys {list(d)}")
+check(d["sensor"] == {"plugin": "file_replay", "session": "data/samples/s01/session.json"}, f"sensor {d['sensor']}")
+check(d["identify"]["max_passes"] == 500 and d["identify"]["pass_tolerance_mm"] == 1e-9
+      and d["identify"]["initial"] == {"source": "defaults", "values_mm": {}, "stature_mm": 0.0, "club_mm": 720.0}
+      and d["identify"]["prior"] == {"enabled": True, "stature_mm": 1780.0, "club_mm": 720.0, "sigma_scale": 1.0}
+      and d["identify"]["noise"] == {"position_sigma_mm": 0.0, "angle_sigma_rad": 0.0, "angle_sigma_floor_rad": 0.0,
+                                     "errors_in_variables": False, "weight_touches": True}
+      and d["identify"]["loss"] == "none" and d["identify"]["loss_scale"] == 1.0, f"identify {d['identify']}")
+check(d["calibrate"]["min_touches"] == 4 and d["calibrate"]["touches"] == ["C1", "C2", "C3", "C4"]
+      and "sensor" not in d["calibrate"], f"calibrate {d['calibrate']}")
+check(d["trajectory"] == {"swing": "", "impact": "ball"}, f"trajectory {d['trajectory']}")
+check(not errors("config", d), f"config --defaults is not a valid config: {errors('config', d)}")
+full = os.path.join(TMP, "full.json")
+with open(full, "w") as f:
+    f.write(so)
+for name, cfg in [("full", full), ("given", "configs/compare.json")]:
+    rc, _, se = run("run", cfg, "-o", os.path.join(TMP, name + ".h5"))
+    check(rc == 0, f"run {name}: {se}")
+rc, so, se = run("check", os.path.join(TMP, "full.h5"), "--against", os.path.join(TMP, "given.h5"), "--ignore", "/@config")
+check(rc == 0, f"the filled-in config runs differently:\n{so}")
+rc, so, se = run("config", "--defaults", "configs/demo.json")
+sensor = json.loads(so)["calibrate"]["sensor"] if rc == 0 else {}
+check(sensor.get("max_iterations") == 12 and sensor.get("zero_return_sigma_rad") == 0.01
+      and sensor.get("gyro_tilts") == ["all"] and sensor.get("tilt_prior_sigma_rad") == 0.03, f"demo sensor {sensor}")
+rc, so, se = run("config", "configs/demo.json")
+check(rc == 2 and se.startswith("kincal config: --defaults is required"), f"config without --defaults: {se!r}")
+rc, so, se = run("config", "--defaults", "configs/compare.json", "--set", "/identify/method=drect")
+check(rc == 2 and '/identify/method: unknown method "drect"' in se, f"config bad: {se!r}")
+
 finish()

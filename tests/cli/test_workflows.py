@@ -181,7 +181,7 @@ for l in block.splitlines():
         SYNOPSIS_LINES[-1] += " " + l.strip()
 SYNOPSIS = "\n".join(" ".join(l.split()) for l in SYNOPSIS_LINES)
 for command in ["plugins", "fk", "identify", "simulate", "read-sensor", "run", "compare", "batch", "study", "check",
-                "inspect", "schema"]:
+                "inspect", "schema", "config"]:
     for flag in ["--help", "-h"]:
         rc, so, se = run(command, flag)
         check(rc == 0 and "\nexample:\n  kincal " + command in so and "\nexit codes:\n  0 " in so, f"{command} {flag}")

@@ -15,6 +15,7 @@
 
 namespace kincal::cli {
 int schemaCommand(const Args& args);  // schema.cpp
+int configCommand(const Args& args);  // config_defaults.cpp
 }  // namespace kincal::cli
 
 namespace {
@@ -55,6 +56,8 @@ const Command kCommands[] = {
     {"check", "kincal check RESULT --against GOLDEN [--rtol R] [--atol A] [--only PATTERN]... [--ignore PATTERN]... [--tolerances FILE]",
      "compare result files (or folders) value by value", kincal::cli::checkCommand},
     {"inspect", "kincal inspect RESULT [--tree]", "a readable summary of a result file", kincal::cli::inspectCommand},
+    {"config", "kincal config --defaults CONFIG [--set /ptr=VALUE]...",
+     "a run config with every default of its stages filled in", kincal::cli::configCommand},
     {"schema", "kincal schema config|session|touches", "the JSON Schema of a run config, a session.json or a touch file",
      kincal::cli::schemaCommand},
 };
