@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Installs the build into a temporary prefix, builds examples/elbow_model out of tree against it
-# with find_package(kincal), and checks that the installed kincal loads the shipped plugins and the
-# example plugin. Usage: test_install.sh SOURCE_DIR BUILD_DIR
+# Installs the build into a temporary prefix, builds the examples (elbow_model, gauss_newton_solver,
+# touch_file_sensor) out of tree against it with find_package(kincal), and checks that the installed
+# kincal loads the shipped plugins and the example plugins, and runs a config through them. Usage: test_install.sh SOURCE_DIR BUILD_DIR
 set -euo pipefail
 src=$1
 build=$2
@@ -28,4 +28,23 @@ if ! grep -q '"end":{"position":\[330.0,340.0,0.0\]' <<<"$out"; then
   echo "FAIL: elbow fk: $out"; fail=1
 fi
 test -f "$work/prefix/include/kincal/chain.hpp" || { echo "FAIL: headers not installed"; fail=1; }
-if [ $fail -eq 0 ]; then echo "4 passed, 0 failed"; else exit 1; fi
+# A solver and a sensor plugin built out of tree the same way, then one run through both: the
+# touch file's touches (made with the dh6 defaults) identified by the example Gauss-Newton solver.
+for example in gauss_newton_solver touch_file_sensor; do
+  cmake -S "$src/examples/$example" -B "$work/$example" -DCMAKE_PREFIX_PATH="$work/prefix" \
+    -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build "$work/$example" >/dev/null
+done
+path="$work/gauss_newton_solver:$work/touch_file_sensor"
+listing=$(KINCAL_PLUGIN_PATH="$path" "$kincal" plugins)
+for name in gauss_newton touch_file; do
+  grep -q "  $name " <<<"$listing" || { echo "FAIL: plugin $name not listed: $listing"; fail=1; }
+done
+cat >"$work/run.json" <<JSON
+{"model": {"plugin": "dh6"}, "sensor": {"plugin": "touch_file", "file": "$src/examples/touches/dh6_touches.json"},
+ "solver": {"plugin": "gauss_newton", "options": {"max_iterations": 20}}, "identify": {}}
+JSON
+out=$(KINCAL_PLUGIN_PATH="$path" "$kincal" run "$work/run.json" -o "$work/run.h5" 2>&1) || { echo "FAIL: run: $out"; fail=1; }
+grep -q "identify (gauss_newton, converged)" <<<"$out" || { echo "FAIL: gauss_newton did not converge: $out"; fail=1; }
+grep -Eq "shoulder_height +1449\.99|shoulder_height +1450\.00" <<<"$out" || { echo "FAIL: lengths: $out"; fail=1; }
+if [ $fail -eq 0 ]; then echo "7 passed, 0 failed"; else exit 1; fi
