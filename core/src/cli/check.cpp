@@ -10,6 +10,7 @@
 
 #include "commands.hpp"
 #include "kincal/error.hpp"
+#include "kincal/input_file.hpp"
 #include "kincal/format.hpp"
 #include "kincal/results.hpp"
 #include "kincal/session.hpp"
@@ -39,7 +40,7 @@ double parseTolerance(const std::string& option, const std::string& text) {
 void readToleranceFile(const std::string& path, CompareOptions& o) {
   json doc;
   try {
-    doc = json::parse(readFileBytes(path));
+    doc = parseJsonText(readFileBytes(path), path);
   } catch (const json::parse_error& e) {
     throw InputError(path + ": not valid JSON: " + e.what());
   }

@@ -13,6 +13,7 @@
 #include "kincal/config.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/output_file.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
@@ -376,9 +377,8 @@ int compareCommand(const Args& args) {
   json base = loadRunConfig(config_path, vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{});
   const std::vector<SolverSpec> solvers = parseSolvers(vm["solvers"].as<std::string>());
   const std::string output = vm.count("output") ? vm["output"].as<std::string>() : "";
-  if (!output.empty() && fs::exists(output) && !vm.count("force")) {
-    throw IoError(output + ": exists already; expected a new file (hint: --force to overwrite)");
-  }
+  std::optional<OutputFile> out;  // checked now, before the work
+  if (!output.empty()) out.emplace(output, vm.count("force") > 0);
   if (!base.is_object() || (!base.contains("identify") && !base.contains("calibrate"))) {
     throw ConfigError(config_path + ": /: compare needs identify or calibrate");
   }
@@ -594,9 +594,7 @@ int compareCommand(const Args& args) {
       if (!runs[r].run) continue;
       root.groups["runs"].groups[format("%02zu_%s", r, solvers[r].plugin.c_str())] = resultTree(*runs[r].run);
     }
-    const fs::path parent = fs::path(output).parent_path();
-    if (!parent.empty()) fs::create_directories(parent);
-    writeResultFile(output, root, vm.count("force") > 0);
+    writeResultFile(*out, root);
     std::cout << "wrote " << output << "\n";
   }
   return failed ? kExitNotIdentifiable : kExitOk;
