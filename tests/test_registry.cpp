@@ -1,6 +1,7 @@
 // The plugin loader, through real tiny plugins built with defects (tests/plugins/).
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
@@ -129,4 +130,62 @@ TEST_CASE("a missing plugin folder") {
                        "plugin_dirs)",
                        PluginError);
   CHECK_NOTHROW(registry.scan("/nonexistent/plugins", false));
+}
+
+TEST_CASE("on demand: a plugin asked for by name loads its own file, not the broken one beside it") {
+  PluginRegistry registry(PluginRegistry::Loading::kOnDemand);
+  registry.scan(kCases + "/good");
+  registry.scan(kCases + "/text");  // listed, not loaded: no error yet
+  CHECK(registry.createModel("test_good")->describe(nlohmann::json::object(), "here").name == "test_good");
+  CHECK(registry.find(PluginKind::kModel, "test_good").file.string() ==
+        kCases + "/good/libkincal_model_test_good.so");
+  // Listing every model loads every model file, and the broken one is reported as with kAll.
+  CHECK_THROWS_WITH_AS(registry.names(PluginKind::kModel),
+                       (kCases + "/text/libkincal_model_text.so: not a shared library (no ELF header) (hint: remove "
+                                 "it from the plugin folder)")
+                           .c_str(),
+                       PluginError);
+}
+
+TEST_CASE("on demand: a plugin whose file is named otherwise is found through every file of its kind") {
+  PluginRegistry registry(PluginRegistry::Loading::kOnDemand);
+  registry.scan(kCases + "/duplicate");  // libkincal_model_test_dup_a.so holds "dh6"
+  CHECK(registry.find(PluginKind::kModel, "dh6").file.string() == kCases + "/duplicate/libkincal_model_test_dup_a.so");
+  CHECK(registry.names(PluginKind::kModel) == std::vector<std::string>{"dh6"});
+  CHECK(registry.names(PluginKind::kSolver).empty());
+}
+
+TEST_CASE("on demand: an unknown name loads every file of its kind and lists them; load errors name the file") {
+  PluginRegistry registry(PluginRegistry::Loading::kOnDemand);
+  registry.scanDefault();
+  CHECK_THROWS_WITH_AS(registry.createModel("dh7"),
+                       "unknown model plugin \"dh7\"; known: dh11, dh12, dh4, dh6, dh_table", PluginError);
+  CHECK(registry.namesChecking(PluginKind::kModel, {"dh6", "dh4"}) == std::vector<std::string>{"dh6", "dh4"});
+  CHECK(registry.namesChecking(PluginKind::kModel, {"dh6", "dh7"}) ==
+        std::vector<std::string>{"dh11", "dh12", "dh4", "dh6", "dh_table"});
+  CHECK(registry.namesChecking(PluginKind::kSolver, {}) ==
+        std::vector<std::string>{"ceres_lm", "linear_qr", "nlopt_simplex"});
+  PluginRegistry api(PluginRegistry::Loading::kOnDemand);
+  api.scan(kCases + "/api");
+  CHECK_THROWS_WITH_AS(api.createModel("anything"),
+                       (kCases + "/api/libkincal_model_test_api.so: plugin API version mismatch; expected 1, got 999 "
+                                 "(hint: rebuild the plugin against this kincal)")
+                           .c_str(),
+                       PluginError);
+}
+
+TEST_CASE("on demand: plugins() loads and lists everything, in the order of the files") {
+  PluginRegistry all;
+  all.scanDefault();
+  PluginRegistry lazy(PluginRegistry::Loading::kOnDemand);
+  lazy.scanDefault();
+  const PluginRecord& dh6 = lazy.find(PluginKind::kModel, "dh6");  // a reference that must stay valid
+  REQUIRE(lazy.plugins().size() == all.plugins().size());
+  CHECK(dh6.name == "dh6");
+  std::vector<std::string> a, b;
+  for (const auto& r : all.plugins()) a.push_back(r.file.string());
+  for (const auto& r : lazy.plugins()) b.push_back(r.file.string());
+  std::sort(a.begin(), a.end());
+  std::sort(b.begin(), b.end());
+  CHECK(a == b);
 }

@@ -102,8 +102,26 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
       }
     }
   }
-  KnownPlugins known{registry.names(PluginKind::kModel), registry.names(PluginKind::kSolver),
-                     registry.names(PluginKind::kSensor)};
+  // The plugin names the config gives, so that a registry loading on demand loads those alone.
+  auto named = [&doc](const char* key) {
+    std::vector<std::string> out;
+    if (doc.is_object() && doc.contains(key) && doc[key].is_object() && doc[key].contains("plugin") &&
+        doc[key]["plugin"].is_string()) {
+      out.push_back(doc[key]["plugin"].get<std::string>());
+    }
+    return out;
+  };
+  std::vector<std::string> models = named("model");
+  if (!models.empty() && doc.contains("identify") && doc["identify"].is_object() &&
+      doc["identify"].contains("stages") && doc["identify"]["stages"].is_array()) {
+    for (const json& stage : doc["identify"]["stages"]) {
+      if (stage.is_object() && stage.contains("model") && stage["model"].is_string())
+        models.push_back(stage["model"].get<std::string>());
+    }
+  }
+  KnownPlugins known{registry.namesChecking(PluginKind::kModel, models),
+                     registry.namesChecking(PluginKind::kSolver, named("solver")),
+                     registry.namesChecking(PluginKind::kSensor, named("sensor"))};
   RunResult run;
   run.config_where = where;
   run.config = parseRunConfig(doc, known, problems);

@@ -9,6 +9,7 @@
 #include <dlfcn.h>
 #endif
 #include <fstream>
+#include <optional>
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
@@ -55,15 +56,17 @@ struct Holder {
   ~Holder() { object.reset(); }
 };
 
-bool looksLikePlugin(const std::filesystem::path& file) {
+// The kind a file's name claims (libkincal_<kind>_<name>.so), or nothing when it is no plugin name.
+std::optional<PluginKind> pluginFileKind(const std::filesystem::path& file) {
   const std::string name = file.filename().string();
-  for (const char* prefix : {"libkincal_model_", "libkincal_solver_", "libkincal_sensor_"}) {
-    if (name.rfind(prefix, 0) == 0 && name.size() > std::strlen(prefix) + 3 &&
+  for (const PluginKind kind : {PluginKind::kModel, PluginKind::kSolver, PluginKind::kSensor}) {
+    const std::string prefix = std::string("libkincal_") + toString(kind) + "_";
+    if (name.rfind(prefix, 0) == 0 && name.size() > prefix.size() + 3 &&
         name.compare(name.size() - 3, 3, ".so") == 0) {
-      return true;
+      return kind;
     }
   }
-  return false;
+  return std::nullopt;
 }
 
 std::string sharedLibraryError(const std::filesystem::path& file, const std::string& reason) {
@@ -79,7 +82,7 @@ std::string sharedLibraryError(const std::filesystem::path& file, const std::str
 
 }  // namespace
 
-PluginRegistry::PluginRegistry() = default;
+PluginRegistry::PluginRegistry(Loading loading) : loading_(loading) {}
 
 PluginRegistry::~PluginRegistry() {
   // Records first, then the libraries (objects handed out hold their own reference).
@@ -128,13 +131,38 @@ void PluginRegistry::scan(const std::filesystem::path& dir, bool must_exist) {
   scanned_.push_back(canonical);
   std::vector<std::filesystem::path> files;
   for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
-    if (looksLikePlugin(entry.path())) files.push_back(entry.path());
+    if (pluginFileKind(entry.path())) files.push_back(entry.path());
   }
   std::sort(files.begin(), files.end());  // load order independent of the file system
-  for (const auto& file : files) load(file);
+  if (loading_ == Loading::kAll) {
+    for (const auto& file : files) load(file);
+    return;
+  }
+  for (const auto& file : files) listed_.emplace_back(*pluginFileKind(file), file);
+  records_.reserve(records_.size() + listed_.size());
 }
 
-void PluginRegistry::load(const std::filesystem::path& file) {
+void PluginRegistry::loadListed(PluginKind kind, const std::string& file_name) const {
+  // Taken out of the list before loading: a file that fails to load is not tried again.
+  std::vector<std::filesystem::path> files;
+  for (auto it = listed_.begin(); it != listed_.end();) {
+    if (it->first == kind && (file_name.empty() || it->second.filename() == file_name)) {
+      files.push_back(it->second);
+      it = listed_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  for (const auto& file : files) loadFile(file);
+}
+
+void PluginRegistry::loadAllListed() const {
+  for (const PluginKind kind : {PluginKind::kModel, PluginKind::kSolver, PluginKind::kSensor}) loadListed(kind, "");
+}
+
+void PluginRegistry::load(const std::filesystem::path& file) { loadFile(file); }
+
+void PluginRegistry::loadFile(const std::filesystem::path& file) const {
   auto lib = std::make_shared<Library>();
   try {
     lib->library.load(file, boost::dll::load_mode::rtld_local | boost::dll::load_mode::rtld_lazy);
@@ -197,7 +225,25 @@ void PluginRegistry::load(const std::filesystem::path& file) {
   libraries_.push_back(std::move(lib));
 }
 
+const std::vector<PluginRecord>& PluginRegistry::plugins() const {
+  loadAllListed();
+  return records_;
+}
+
+std::vector<std::string> PluginRegistry::namesChecking(PluginKind kind, const std::vector<std::string>& wanted) const {
+  if (wanted.empty()) return names(kind);
+  for (const auto& name : wanted) {
+    try {
+      find(kind, name);
+    } catch (const PluginError&) {
+      return names(kind);
+    }
+  }
+  return wanted;
+}
+
 std::vector<std::string> PluginRegistry::names(PluginKind kind) const {
+  loadListed(kind, "");
   std::vector<std::string> out;
   for (const auto& r : records_) {
     if (r.kind == kind) out.push_back(r.name);
@@ -207,8 +253,19 @@ std::vector<std::string> PluginRegistry::names(PluginKind kind) const {
 }
 
 const PluginRecord& PluginRegistry::find(PluginKind kind, const std::string& name) const {
-  for (const auto& r : records_) {
-    if (r.kind == kind && r.name == name) return r;
+  auto loaded = [&]() -> const PluginRecord* {
+    for (const auto& r : records_) {
+      if (r.kind == kind && r.name == name) return &r;
+    }
+    return nullptr;
+  };
+  if (const PluginRecord* r = loaded()) return *r;
+  if (!listed_.empty()) {
+    // The file named for the plugin first; every file of the kind only when it is not there.
+    loadListed(kind, std::string("libkincal_") + toString(kind) + "_" + name + ".so");
+    if (const PluginRecord* r = loaded()) return *r;
+    loadListed(kind, "");
+    if (const PluginRecord* r = loaded()) return *r;
   }
   std::string known;
   for (const auto& n : names(kind)) known += (known.empty() ? "" : ", ") + n;

@@ -139,7 +139,7 @@ int fkCommand(const Args& args) {
   if (!vm.count("q")) throw UsageError{"--q is required (one joint value per DOF, rad)"};
   const std::string model_name = vm["model"].as<std::string>();
 
-  PluginRegistry registry;
+  PluginRegistry registry(PluginRegistry::Loading::kOnDemand);  // the model's library alone
   loadPlugins(registry, vm.count("plugin-dir") ? vm["plugin-dir"].as<std::vector<std::string>>()
                                                : std::vector<std::string>{});
   auto plugin = registry.createModel(model_name);

@@ -198,7 +198,7 @@ int identifyCommand(const Args& args) {
     }
   }
 
-  PluginRegistry registry;
+  PluginRegistry registry(PluginRegistry::Loading::kOnDemand);  // the model and the solver alone
   registry.scanDefault();
   if (vm.count("plugin-dir")) {
     for (const auto& d : vm["plugin-dir"].as<std::vector<std::string>>()) registry.scan(d, true);

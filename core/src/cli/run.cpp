@@ -64,7 +64,7 @@ int runCommand(const Args& args) {
   if (session) noteInput(session->get<std::string>());
   std::optional<OutputFile> out;
   if (!output.empty()) out.emplace(output, force);
-  PluginRegistry registry;
+  PluginRegistry registry(PluginRegistry::Loading::kOnDemand);  // the config's plugins alone
   registry.scanDefault();
   const RunResult run = runPipeline(doc, config_path, registry);
   if (out) writeResultFile(*out, resultTree(run));

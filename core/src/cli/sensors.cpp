@@ -160,7 +160,7 @@ int simulateCommand(const Args& args) {
     throw ConfigError(where + "/subjects: expected a non-empty array of subjects");
   }
 
-  PluginRegistry registry;
+  PluginRegistry registry(PluginRegistry::Loading::kOnDemand);  // the simulator and the subjects' models
   registry.scanDefault();
   std::vector<std::string> plugin_dirs;
   if (vm.count("plugin-dir")) plugin_dirs = vm["plugin-dir"].as<std::vector<std::string>>();
