@@ -26,6 +26,7 @@ find_package(HDF5 REQUIRED COMPONENTS C CXX)
 find_package(NLopt 2.7 REQUIRED)
 find_package(Ceres 2.1 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(OpenSSL 3 REQUIRED)  # headers of libcrypto (EVP); core/src/sha256.cpp loads the library at first use
 
 # Warnings for our own targets (never -march=native: Eigen's alignment must match Debian's KDL and Ceres).
 add_library(kincal_warnings INTERFACE)

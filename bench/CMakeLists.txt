@@ -12,7 +12,7 @@ target_link_libraries(bench_identify PRIVATE kincal::core kincal_warnings benchm
 target_include_directories(bench_identify PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models)
 add_dependencies(bench_identify kincal_solver_ceres_lm kincal_solver_nlopt_simplex kincal_solver_linear_qr)
 
-add_executable(bench_ingest bench_ingest.cpp)
+add_executable(bench_ingest bench_ingest.cpp reference/sha256_own.cpp)
 target_link_libraries(bench_ingest PRIVATE kincal::core kincal_warnings benchmark::benchmark)
 target_include_directories(bench_ingest PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models)
 add_dependencies(bench_ingest kincal_sensor_gyro_adc kincal_cli)

@@ -2,7 +2,8 @@
 // `kincal simulate` in scripts/bench.sh; KINCAL_BENCH_SESSION=path/to/session.json): the .lvm parse
 // alone from memory (MB/s), and the whole gyro_adc read — file, parse, counts → volts → rates,
 // bias, mount-model solve, integration, absolute → relative, touches — per session (ms, and MB/s of
-// .lvm).
+// .lvm); SHA-256 of the session's .lvm file (2.86 MB) by kincal's sha256Hex (OpenSSL EVP) and by
+// the hand-written code it replaced (bench/reference/sha256_own.cpp), both checked equal first.
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
@@ -14,6 +15,11 @@
 #include "kincal/lvm.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/sensor_plugin.hpp"
+#include "kincal/sha256.hpp"
+
+namespace bench {
+std::string ownSha256Hex(std::string_view bytes);
+}
 
 using namespace kincal;
 
@@ -25,6 +31,29 @@ std::filesystem::path sessionPath() {
 }
 
 std::filesystem::path lvmPath() { return sessionPath().parent_path() / "recording.lvm"; }
+
+std::string lvmText() {
+  std::ifstream in(lvmPath(), std::ios::binary);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+template <std::string (*Hash)(std::string_view)>
+void sha256Bench(benchmark::State& state) {
+  if (sessionPath().empty()) return state.SkipWithError("KINCAL_BENCH_SESSION is not set");
+  const std::string text = lvmText();
+  if (sha256Hex(text) != bench::ownSha256Hex(text)) return state.SkipWithError("the two SHA-256 disagree");
+  for (auto _ : state) {
+    std::string digest = Hash(text);
+    benchmark::DoNotOptimize(digest.data());
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) *
+                          static_cast<std::int64_t>(text.size()));
+}
+
+void sha256Evp(benchmark::State& state) { sha256Bench<sha256Hex>(state); }
+void sha256Own(benchmark::State& state) { sha256Bench<bench::ownSha256Hex>(state); }
 
 void lvmParse(benchmark::State& state) {
   if (sessionPath().empty()) return state.SkipWithError("KINCAL_BENCH_SESSION is not set");
@@ -62,5 +91,7 @@ void gyroAdcSession(benchmark::State& state) {
 
 BENCHMARK(lvmParse)->Unit(benchmark::kMillisecond);
 BENCHMARK(gyroAdcSession)->Unit(benchmark::kMillisecond);
+BENCHMARK(sha256Evp)->Unit(benchmark::kMillisecond);
+BENCHMARK(sha256Own)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -11,6 +11,7 @@ packages=(
   libhdf5-dev hdf5-tools
   libnlopt-dev libnlopt-cxx-dev
   libceres-dev
+  libssl-dev
   doctest-dev
   liborocos-kdl-dev
   libbenchmark-dev
