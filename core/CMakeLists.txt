@@ -1,5 +1,6 @@
 # Every source in src/ belongs to the core library; src/cli/ is the command line.
-file(GLOB KINCAL_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+file(GLOB KINCAL_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/lvm/*.cpp)  # the .lvm/CSV parser, split by concern
 file(GLOB KINCAL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/*.cpp)
 add_library(kincal SHARED ${KINCAL_CORE_SOURCES})
 add_library(kincal::core ALIAS kincal)
@@ -13,6 +14,9 @@ target_link_libraries(kincal
 # HDF5 for the result writer alone (core/src/results.cpp); no public header includes it.
 target_include_directories(kincal SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(kincal PRIVATE ${HDF5_C_DEFINITIONS})
+# OpenSSL's EVP declarations for core/src/sha256.cpp, which loads libcrypto at the first digest.
+target_include_directories(kincal SYSTEM PRIVATE ${OPENSSL_INCLUDE_DIR})
+target_include_directories(kincal PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)  # "lvm/parser.hpp"
 target_compile_definitions(kincal PRIVATE
   BOOST_DLL_USE_STD_FS
   KINCAL_BUILD_PLUGIN_DIR="${KINCAL_PLUGIN_OUTPUT_DIR}"

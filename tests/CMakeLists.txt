@@ -45,6 +45,8 @@ foreach(piece ${KINCAL_TEST_PIECES})
 endforeach()
 
 kincal_add_test(test_lvm SOURCES test_lvm.cpp)
+kincal_add_test(test_lvm_parts SOURCES test_lvm_parts.cpp)  # the reader's pieces (core/src/lvm/)
+target_include_directories(test_lvm_parts PRIVATE ${CMAKE_SOURCE_DIR}/core/src)
 
 # cmake --install, then an out-of-tree plugin built with find_package(kincal) and loaded.
 add_test(NAME test_install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/test_install.sh ${CMAKE_SOURCE_DIR}
