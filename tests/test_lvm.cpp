@@ -290,10 +290,10 @@ TEST_CASE("real file with_comments.lvm: Comment column, Latin-1 names and units"
   CHECK(t.channels[2].values[8] == 89.8217);
   CHECK(t.channels[0].x[7] == 7.961557);
   const std::string json = kincal::lvmToJson(t);
-  CHECK(json.find("{\"name\": \"Temperatura (\xC2\xB0"
-                  "C)\", \"unit\": \"\xC2\xB0"
-                  "C\", "
-                  "\"samples\": 9, \"delta_x\": 1}") != std::string::npos);
+  CHECK(json.find("{\"name\":\"Temperatura (\xC2\xB0"
+                  "C)\",\"unit\":\"\xC2\xB0"
+                  "C\","
+                  "\"samples\":9,\"delta_x\":1.0}") != std::string::npos);
 }
 
 TEST_CASE("real file long_single_header_multi_ch.lvm: every value against an independent read") {
@@ -355,10 +355,10 @@ TEST_CASE("real file long_single_header_multi_ch.lvm: every value against an ind
 TEST_CASE("the views of short.lvm, exactly") {
   const LvmTable t = kincal::readLvm(dataFile("short.lvm"));
   CHECK(kincal::lvmToJson(t) ==
-        "{\"format\": \"lvm\", \"segments\": 1, \"decimal_separator\": \",\", \"x_columns\": "
-        "\"No\", \"channels\": [{\"name\": \"Excitation (Trigger)\", \"unit\": \"Newtons\", "
-        "\"samples\": 10, \"delta_x\": 3.90625e-05}, {\"name\": \"Response (Trigger)\", \"unit\": "
-        "\"m/s^2\", \"samples\": 10, \"delta_x\": 3.90625e-05}]}\n");
+        "{\"format\":\"lvm\",\"segments\":1,\"decimal_separator\":\",\",\"x_columns\":"
+        "\"No\",\"channels\":[{\"name\":\"Excitation (Trigger)\",\"unit\":\"Newtons\","
+        "\"samples\":10,\"delta_x\":3.90625e-05},{\"name\":\"Response (Trigger)\",\"unit\":"
+        "\"m/s^2\",\"samples\":10,\"delta_x\":3.90625e-05}]}\n");
   const std::string csv = kincal::lvmToCsv(t);
   CHECK(csv.rfind("Excitation (Trigger),Response (Trigger)\n0.914018,1.2047920000000001\n"
                   "0.53732100000000005,1.2084029999999999\n",
@@ -462,9 +462,9 @@ TEST_CASE("two segments (Multi_Headings Yes) are concatenated; time restarts per
   CHECK(t.channels[0].samples == 5);
   CHECK(t.comments == std::vector<std::string>{"", "", "second", "", ""});
   CHECK(kincal::lvmToJson(t) ==
-        "{\"format\": \"lvm\", \"segments\": 2, \"decimal_separator\": \".\", \"x_columns\": "
-        "\"One\", \"channels\": [{\"name\": \"A\", \"unit\": \"N\", \"samples\": 5, \"delta_x\": "
-        "0.5}, {\"name\": \"B\", \"unit\": \"V\", \"samples\": 5, \"delta_x\": 0.5}]}\n");
+        "{\"format\":\"lvm\",\"segments\":2,\"decimal_separator\":\".\",\"x_columns\":"
+        "\"One\",\"channels\":[{\"name\":\"A\",\"unit\":\"N\",\"samples\":5,\"delta_x\":"
+        "0.5},{\"name\":\"B\",\"unit\":\"V\",\"samples\":5,\"delta_x\":0.5}]}\n");
 }
 
 TEST_CASE("a new channel header without a blank line before it still starts a segment") {
@@ -888,10 +888,10 @@ TEST_CASE("CSV with a time column") {
   CHECK(t.channels[1].unit == "");
   CHECK(kincal::lvmToCsv(t) == "Time (s),Force,\"Angle, deg\"\n0,1.5,2\n0.5,,3\n1,-1,4\n");
   CHECK(kincal::lvmToJson(t) ==
-        "{\"format\": \"csv\", \"segments\": 1, \"decimal_separator\": \".\", \"x_columns\": "
-        "\"One\", \"channels\": [{\"name\": \"Force\", \"unit\": \"\", \"samples\": 2, "
-        "\"delta_x\": 0.5}, {\"name\": \"Angle, deg\", \"unit\": \"\", \"samples\": 3, "
-        "\"delta_x\": 0.5}]}\n");
+        "{\"format\":\"csv\",\"segments\":1,\"decimal_separator\":\".\",\"x_columns\":"
+        "\"One\",\"channels\":[{\"name\":\"Force\",\"unit\":\"\",\"samples\":2,"
+        "\"delta_x\":0.5},{\"name\":\"Angle, deg\",\"unit\":\"\",\"samples\":3,"
+        "\"delta_x\":0.5}]}\n");
 }
 
 TEST_CASE("CSV without a time column, with a Comment column and quoted names") {
@@ -972,11 +972,11 @@ TEST_CASE("JSON strings are escaped and converted to UTF-8") {
   channel.delta_x = HUGE_VAL;
   t.channels.push_back(channel);
   CHECK(kincal::lvmToJson(t) ==
-        "{\"format\": \"lvm\", \"segments\": 1, \"decimal_separator\": \".\", \"x_columns\": "
-        "\"One\", \"channels\": [{\"name\": \"a\\\"b\\\\c\\td\\u0001\\n\", \"unit\": "
+        "{\"format\":\"lvm\",\"segments\":1,\"decimal_separator\":\".\",\"x_columns\":"
+        "\"One\",\"channels\":[{\"name\":\"a\\\"b\\\\c\\td\\u0001\\n\",\"unit\":"
         "\"\xC2\xB0"
-        "C\", \"samples\": 3, \"delta_x\": 0.001}, {\"name\": \"inf\", \"unit\": "
-        "\"\xC2\xB5m\", \"samples\": 3, \"delta_x\": null}]}\n");
+        "C\",\"samples\":3,\"delta_x\":0.001},{\"name\":\"inf\",\"unit\":"
+        "\"\xC2\xB5m\",\"samples\":3,\"delta_x\":null}]}\n");
 }
 
 // =============================================================================================

@@ -161,11 +161,13 @@ LvmTable parseCsv(std::string_view text, const std::string& source_name,
 /// each row ends with "\n". Comments are left out.
 std::string lvmToCsv(const LvmTable& table);
 
-/// The `--json` view, one object on one line followed by "\n":
-/// `{"format": …, "segments": n, "decimal_separator": ".", "x_columns": "One",
-///  "channels": [{"name": …, "unit": …, "samples": n, "delta_x": x}, …]}`.
+/// The `--json` view, one object on one line followed by "\n", in the style of every `--json`
+/// output (nlohmann/json's compact dump):
+/// `{"format":…,"segments":n,"decimal_separator":".","x_columns":"One",
+///  "channels":[{"name":…,"unit":…,"samples":n,"delta_x":x},…]}`.
 /// Strings are escaped for JSON and converted to UTF-8 (non-UTF-8 bytes read as Latin-1); numbers
-/// are the shortest text that reads back to the same double.
+/// are the shortest text that reads back to the same double (with ".0" when whole), a non-finite
+/// one is null.
 std::string lvmToJson(const LvmTable& table);
 
 }  // namespace kincal
