@@ -67,12 +67,22 @@ def fmt(ns):
 THROUGHPUT = [
     ("gyro_adc: .lvm parse alone (60 s, 6 ch, 1 kHz)", "lvmParse", 100.0),
     ("gyro_adc: whole session read (parse..relative)", "gyroAdcSession", None),
+    ("SHA-256 of the .lvm, OpenSSL EVP (sha256Hex)", "sha256Evp", None),
+    ("  same, the hand-written code it replaced", "sha256Own", None),
+]
+# (what, bench_startup.py key, bound ms CPU): whole processes, beside the baseline of the same run.
+STARTUP = [
+    ("kincal fk --model dh6 (process, CPU)", "fk", 8.0),
+    ("kincal identify, 4 touches (process, CPU)", "identify", 12.0),
+    ("  kincal --version (process floor, CPU)", "version", None),
+    ("  kincal plugins (every plugin, CPU)", "plugins", None),
 ]
 
 medians = {}
 rates = {}
 context = {}
 batch = None
+startup = None
 for path in sorted(sys.argv[1:], key=lambda p: p.endswith("problems.json")):
     if path.endswith("problems.json"):
         continue
@@ -80,6 +90,7 @@ for path in sorted(sys.argv[1:], key=lambda p: p.endswith("problems.json")):
         doc = json.load(f)
     context = doc.get("context") or context
     batch = doc.get("batch", batch)
+    startup = doc.get("startup", startup)
     for b in doc["benchmarks"]:
         if b.get("aggregate_name") == "median":
             # CPU time: the machine is shared, so wall time includes other jobs' slices.
@@ -116,6 +127,19 @@ for what, mine, target in THROUGHPUT:
         line += f" {'':18} >={target:.0f} MB/s " + ("ok" if rates.get(mine, 0) >= target else
                                                  f"MISSED ({rates.get(mine, 0) / target:.2f} of it)")
     print(line)
+if "gyroAdcSession" in medians:
+    bound = 15e6
+    ok = "ok" if medians["gyroAdcSession"] <= bound else f"MISSED ({medians['gyroAdcSession'] / bound:.1f}x over)"
+    print(f"{'  whole session read: target':42} {fmt(medians['gyroAdcSession']):>10} <={fmt(bound)} {ok}")
+if startup:
+    base = startup["baseline"]["cpu_ms"]
+    for what, key, bound in STARTUP:
+        ms = startup[key]["cpu_ms"]
+        line = f"{what:42} {ms:7.2f} ms {base:7.2f} ms   baseline {base / ms:7.2f}x"
+        if bound:
+            line += f"  <={bound:.0f} ms " + ("ok" if ms <= bound else f"MISSED ({ms / bound:.1f}x over)")
+        print(line)
+    print(f"{'  (baseline: every plugin + libhdf5, as before; median of ' + str(startup['fk']['runs']) + ' runs)':42}")
 if batch:
     j1, j2, small = batch["j1_200"], batch["j2_200"], batch["j1_50"]
     print(f"{'kincal batch, 200 sessions, -j 1':42} {j1['seconds']:8.2f} s {200 / j1['seconds']:8.1f} sessions/s"
