@@ -27,6 +27,9 @@ find_package(NLopt 2.7 REQUIRED)
 find_package(Ceres 2.1 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(OpenSSL 3 REQUIRED)  # headers of libcrypto (EVP); core/src/sha256.cpp loads the library at first use
+# matio (MATLAB .mat files) for `kincal export --format mat`.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
 
 # Warnings for our own targets (never -march=native: Eigen's alignment must match Debian's KDL and Ceres).
 add_library(kincal_warnings INTERFACE)

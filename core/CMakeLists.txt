@@ -28,10 +28,25 @@ set_target_properties(kincal PROPERTIES
   SOVERSION ${PROJECT_VERSION_MAJOR}
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
+# The build's git commit and the library versions, for the result files' provenance (checked at
+# every build; the header changes only when they do).
+add_custom_target(kincal_git_version
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUTPUT=${CMAKE_BINARY_DIR}/generated/kincal_git.h
+          "-DLIBRARIES=Ceres ${Ceres_VERSION}, Eigen ${Eigen3_VERSION}, HDF5 ${HDF5_VERSION}, NLopt ${NLopt_VERSION}, Boost ${Boost_VERSION_STRING}, matio ${MATIO_VERSION}"
+          -P ${PROJECT_SOURCE_DIR}/cmake/git_version.cmake
+  BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/kincal_git.h VERBATIM)
+add_dependencies(kincal kincal_git_version)
+target_include_directories(kincal PRIVATE ${CMAKE_BINARY_DIR}/generated)
+
 add_executable(kincal_cli ${KINCAL_CLI_SOURCES})
 set_target_properties(kincal_cli PROPERTIES OUTPUT_NAME kincal RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
   INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_link_libraries(kincal_cli PRIVATE kincal Boost::program_options kincal_warnings)
+target_link_libraries(kincal_cli PRIVATE PkgConfig::MATIO)
+# kincal report runs the Python package python/kincal (installed to share/kincal/python).
+target_compile_definitions(kincal_cli PRIVATE KINCAL_PYTHON_SOURCE_DIR="${PROJECT_SOURCE_DIR}/python")
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/python/kincal DESTINATION ${CMAKE_INSTALL_DATADIR}/kincal/python
+  PATTERN __pycache__ EXCLUDE)
 target_compile_definitions(kincal_cli PRIVATE KINCAL_VERSION="${PROJECT_VERSION}")
 
 # kincal schema: the JSON Schemas of docs/schema/ built into the command line (configure runs again

@@ -316,7 +316,8 @@ ModelDescription modelDescriptionFromJson(const json& j, const std::string& wher
           r.problems.push_back(at + ": expected an object");
           continue;
         }
-        r.unknownKeys(p, at, {"name", "aliases", "default", "min", "max", "summary"});
+        r.unknownKeys(p, at, {"name", "aliases", "default", "min", "max", "summary", "sigma"});
+        if (p.contains("sigma")) r.number(p, at, "sigma", false, 0.0);  // informative: the default's 1σ (an export)
         BodyParameter bp;
         bp.name = r.string(p, at, "name", true);
         if (p.contains("aliases")) {

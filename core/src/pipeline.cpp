@@ -14,6 +14,8 @@
 #include "kincal/sensor_plugin.hpp"
 #include "kincal/solver_plugin.hpp"
 #include "kincal/stages.hpp"
+#include "kincal/provenance.hpp"
+#include "kincal/status.hpp"
 
 using nlohmann::json;
 
@@ -56,7 +58,8 @@ Chain chainOf(const ModelDescription& model, const Estimate* e) {
 /// Leaves the touches whose reading is not trustworthy (flagged saturated, not_still or
 /// ill_conditioned) out of the estimation: removes them from `recording` into `flags` and from the
 /// stages' touch lists. A stage left with too few touches then refuses with its own message.
-void leaveOutFlaggedTouches(Recording& recording, std::vector<std::string>& ids_a, std::vector<std::string>* ids_b) {
+void leaveOutFlaggedTouches(Recording& recording, std::vector<std::string>& ids_a, std::vector<std::string>* ids_b,
+                            std::vector<Touch>& left_out) {
   std::vector<Touch> kept;
   for (Touch& t : recording.touches) {
     std::string why;
@@ -68,6 +71,7 @@ void leaveOutFlaggedTouches(Recording& recording, std::vector<std::string>& ids_
       continue;
     }
     recording.flags.push_back("touch \"" + t.id + "\" left out of identify and calibrate: " + why);
+    left_out.push_back(t);
     auto drop = [&](std::vector<std::string>& ids) { ids.erase(std::remove(ids.begin(), ids.end(), t.id), ids.end()); };
     drop(ids_a);
     if (ids_b) drop(*ids_b);
@@ -183,7 +187,7 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
   {
     const bool listed_i = !identify_options.touches.empty(), listed_c = !calibrate_options.touches.empty();
     leaveOutFlaggedTouches(run.recording, config.identify ? identify_options.touches : no_ids,
-                           config.calibrate ? &calibrate_options.touches : nullptr);
+                           config.calibrate ? &calibrate_options.touches : nullptr, run.left_out_touches);
     if ((config.identify && listed_i && identify_options.touches.empty()) ||
         (config.calibrate && listed_c && calibrate_options.touches.empty())) {
       throw IdentifiabilityError(std::string(config.identify && listed_i && identify_options.touches.empty()
@@ -493,6 +497,8 @@ ResultGroup resultTree(const RunResult& run) {
       }
     }
   }
+  root.groups["status"] = statusTree(assessRun(run));
+  addProvenance(run, root);
   return root;
 }
 

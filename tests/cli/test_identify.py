@@ -67,10 +67,12 @@ for solver, tol in (("ceres_lm", 1e-6), ("linear_qr", 1e-6), ("nlopt_simplex", 1
         continue
     doc = json.loads(out)
     check(list(doc) == ["model", "solver", "params", "singular_values", "at_bound", "noise_model_known", "chi2",
-                        "dof", "covariance", "status", "condition", "o1", "o3", "residuals_mm", "report"],
+                        "dof", "covariance", "status", "reasons", "chi2_interval", "condition", "o1", "o3", "residuals_mm",
+                        "report"],
           f"{solver}: keys {list(doc)}")
     check(doc["at_bound"] == {n: "no" for n in PARAMS}, f"{solver}: at_bound {doc['at_bound']}")
-    check(doc["noise_model_known"] is False and doc["chi2"] is None and doc["dof"] == 10 and doc["status"] == "ok",
+    check(doc["noise_model_known"] is False and doc["chi2"] is None and doc["dof"] == 10 and doc["status"] == "ok"
+          and doc["reasons"] == [] and doc["chi2_interval"] is None,
           f"{solver}: noise {doc['noise_model_known']} chi2 {doc['chi2']} dof {doc['dof']} status {doc['status']}")
     check(len(doc["covariance"]) == 5 and all(len(r) == 5 for r in doc["covariance"]), f"{solver}: covariance shape")
     check(doc["model"] == "dh6" and doc["solver"] == solver, f"{solver}: model/solver {doc['model']} {doc['solver']}")

@@ -25,6 +25,7 @@ struct RunResult {
   ModelDescription model;       ///< the model description
   std::string model_version, sensor_version, solver_version;  ///< plugin versions
   Recording recording;          ///< what the sensor read
+  std::vector<Touch> left_out_touches;  ///< touches left out as untrustworthy (flagged), for the status
   std::optional<Estimate> identified;   ///< identify, when run
   std::optional<Estimate> calibrated;   ///< calibrate, when run
   std::optional<Trajectory> trajectory; ///< trajectory, when run

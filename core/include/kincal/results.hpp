@@ -92,7 +92,10 @@ struct CompareOptions {
   double rtol = 1e-9;  ///< relative tolerance
   double atol = 1e-9;  ///< absolute tolerance: |a − b| ≤ atol + rtol·|b| agrees
   /// Attributes and datasets left out of the comparison (by name, anywhere): run-dependent.
-  std::vector<std::string> ignore = {"created_utc", "seconds", "kincal_version"};
+    std::vector<std::string> ignore = {"created_utc", "seconds", "kincal_version",
+                                     // the provenance of the machine and the build (docs/pipeline.md)
+                                     "command_line", "host", "git_commit", "git_dirty", "library_versions",
+                                     "working_directory", "plugin_files", "plugin_sha256", "files_absolute"};
   /// Path patterns (globs as in Tolerance): when not empty, only matching objects are compared.
   std::vector<std::string> only;
   /// Path patterns left out (a group that matches is left out whole).

@@ -15,6 +15,7 @@
 
 #include "batch_support.hpp"
 #include "commands.hpp"
+#include "quality_cli.hpp"
 #include "kincal/config.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
@@ -76,7 +77,8 @@ int batchCommand(const Args& args) {
       "set", po::value<std::vector<std::string>>(), "override /json/pointer=VALUE")(
       "shard", po::value<std::string>(), "only shard I of N (I/N, 0 <= I < N), or slurm (the job array's task)")(
       "resume", "skip the sessions whose result is complete (same config and versions)")(
-      "force", "overwrite existing results");
+      "force", "overwrite existing results")(
+      "fail-on", po::value<std::string>()->default_value("none")->notifier(checkFailOn), "quality that fails: none|warning|failed");
   po::positional_options_description positional;
   positional.add("dataset", 1);
   bool help = false;
@@ -256,7 +258,9 @@ int batchCommand(const Args& args) {
   const int code = reportRows(rows, what, (out_dir / (stem + ".csv")).string());
   // A shard did its work when every one of its sessions has its row; how they went is the merge's
   // to report (and a job array's afterok then starts the merge).
-  return sharded ? kExitOk : code;
+  if (sharded) return kExitOk;
+  const int quality_exit = batchQuality(out_dir, vm["fail-on"].as<std::string>(), std::cout);  // the status columns
+  return code != kExitOk ? code : quality_exit;
 }
 
 }  // namespace kincal::cli

@@ -4,6 +4,8 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "kincal/status.hpp"
+
 #include "commands.hpp"
 #include "kincal/checked.hpp"
 #include "kincal/error.hpp"
@@ -304,7 +306,16 @@ int identifyCommand(const Args& args) {
       for (Eigen::Index c = 0; c < e.covariance.cols(); ++c) row.push_back(number(e.covariance(r, c)));
       out["covariance"].push_back(row);
     }
-    out["status"] = !e.report.converged ? "failed" : e.anyAtBound() ? "warning" : "ok";
+    {
+      // The status by the rules of docs/quality.md, with its reasons and χ²'s interval.
+      const StageQuality quality = assessEstimate(e, model);
+      out["status"] = toString(quality.status);
+      out["reasons"] = nlohmann::ordered_json::array();
+      for (const auto& r : quality.reasons) out["reasons"].push_back(std::string(toString(r.level)) + ": " + r.text);
+      const auto [lo, hi] = chi2Interval(e.equations - e.unknowns, QualityRules{}.chi2_interval);
+      out["chi2_interval"] = e.chi2 >= 0 && std::isfinite(lo) ? nlohmann::ordered_json::array({lo, hi})
+                                                               : nlohmann::ordered_json(nullptr);
+    }
     out["condition"] = number(e.condition);
     out["o1"] = number(e.o1);
     out["o3"] = number(e.o3);

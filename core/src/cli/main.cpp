@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "quality_cli.hpp"
 #include "kincal/error.hpp"
 #include "kincal/output_file.hpp"
 
@@ -60,6 +61,10 @@ const Command kCommands[] = {
      "a run config with every default of its stages filled in", kincal::cli::configCommand},
     {"schema", "kincal schema config|session|touches", "the JSON Schema of a run config, a session.json or a touch file",
      kincal::cli::schemaCommand},
+    {"export", "kincal export RESULT.h5 --format csv|json|mat|dh_table [-o OUT] [--force]",
+     "a result as CSV tables, JSON, MATLAB .mat, or the calibrated subject as a dh_table model", kincal::cli::exportCommand},
+    {"report", "kincal report RESULT.h5|BATCH_DIR [-o report.html] [--force]",
+     "one self-contained HTML page with the figures of a result or a batch", kincal::cli::reportCommand},
 };
 
 void printHelp(std::ostream& out) {

@@ -16,6 +16,7 @@
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
+#include "quality_cli.hpp"
 
 namespace po = boost::program_options;
 namespace fs = std::filesystem;
@@ -72,6 +73,7 @@ int runCommand(const Args& args) {
     std::cout << runSummary(run);
     if (!output.empty()) std::cout << "wrote " << output << "\n";
   }
+  if (!vm.count("quiet")) printRunQuality(run, std::cout);
   if (!run.converged()) {
     std::cerr << "kincal run: a solve did not converge\n";
     return kExitNotIdentifiable;
@@ -155,6 +157,7 @@ int inspectCommand(const Args& args) {
                 << attr(g, "truth_impact_speed_mps") << " m/s; path error RMS " << attr(g, "rms_error_mm") << " mm\n";
     }
   }
+  printResultQuality(root, std::cout);
   if (vm.count("tree")) {
     std::cout << "objects:\n";
     std::function<void(const ResultGroup&, const std::string&)> walk = [&](const ResultGroup& g, const std::string& p) {

@@ -1,0 +1,33 @@
+// The quality status on the command line: what `run` and `inspect` print, the columns `batch`
+// adds to its summary (and `--fail-on`), and the `export` and `report` commands.
+#pragma once
+
+#include <filesystem>
+#include <ostream>
+#include <string>
+
+#include "commands.hpp"
+#include "kincal/pipeline.hpp"
+#include "kincal/results.hpp"
+
+namespace kincal::cli {
+
+/// `kincal run`: the status of the run and its reasons.
+void printRunQuality(const RunResult& run, std::ostream& out);
+
+/// `kincal inspect`: the flags, the χ² lines and the status stored in a result file.
+void printResultQuality(const ResultGroup& root, std::ostream& out);
+
+/// Checks the value of `--fail-on` (none, warning, failed); throws UsageError otherwise.
+void checkFailOn(const std::string& level);
+
+/// `kincal batch`, once summary.csv and summary.h5 are written: reads each session's `/status`,
+/// adds the columns quality, quality_reasons, saturated_samples, at_bound, chi2_dof_identify,
+/// chi2_dof_calibrate to both, prints the counts, and returns 1 when some session's quality is at
+/// or beyond `fail_on` ("warning" or "failed"; "none" never), else 0.
+int batchQuality(const std::filesystem::path& out_dir, const std::string& fail_on, std::ostream& out);
+
+int exportCommand(const Args& args);
+int reportCommand(const Args& args);
+
+}  // namespace kincal::cli

@@ -1,0 +1,91 @@
+// kincal report: one self-contained HTML page of a result file or a batch folder. The page is
+// made by the Python package shipped in python/kincal (report.py: h5py reads the file, matplotlib
+// draws every figure as inline SVG); this command finds that package and runs it with Debian's
+// /usr/bin/python3 (or $KINCAL_PYTHON), passing the exit code through.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <boost/program_options.hpp>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "kincal/error.hpp"
+#include "quality_cli.hpp"
+
+namespace po = boost::program_options;
+namespace fs = std::filesystem;
+
+namespace kincal::cli {
+
+namespace {
+
+/// The folder that holds the `kincal` Python package: beside the build's source tree, or installed
+/// under <prefix>/share/kincal/python.
+fs::path pythonPackageDir() {
+  std::vector<fs::path> candidates;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) candidates.push_back(exe.parent_path().parent_path() / "share" / "kincal" / "python");
+#ifdef KINCAL_PYTHON_SOURCE_DIR
+  candidates.emplace_back(KINCAL_PYTHON_SOURCE_DIR);
+#endif
+  for (const auto& c : candidates) {
+    if (fs::exists(c / "kincal" / "report.py")) return c;
+  }
+  std::string list;
+  for (const auto& c : candidates) list += (list.empty() ? "" : ", ") + c.string();
+  throw IoError("kincal report: the Python package kincal (report.py) was not found; looked in " + list);
+}
+
+}  // namespace
+
+int reportCommand(const Args& args) {
+  po::options_description desc("kincal report");
+  desc.add_options()("input", po::value<std::string>(), "result file (HDF5) or batch folder (summary.h5)")(
+      "output,o", po::value<std::string>(), "HTML file; default: report.html beside the input")(
+      "force", "overwrite an existing report");
+  po::positional_options_description positional;
+  positional.add("input", 1);
+  bool help = false;
+  const auto vm = parseArgs(args, desc, positional, help);
+  if (help) {
+    std::cout << "usage: kincal report RESULT.h5|BATCH_DIR [-o report.html] [--force]\n\n" << desc;
+    return kExitOk;
+  }
+  if (!vm.count("input")) throw UsageError{"RESULT.h5 or BATCH_DIR is required"};
+  const std::string input = vm["input"].as<std::string>();
+  if (!fs::exists(input)) throw InputError(input + ": no such file or folder");
+  const fs::path dir = pythonPackageDir();
+  const char* env_python = std::getenv("KINCAL_PYTHON");
+  const std::string python = env_python && *env_python ? env_python : "/usr/bin/python3";
+  std::vector<std::string> argv = {python, "-m", "kincal.report", input};
+  if (vm.count("output")) {
+    argv.push_back("-o");
+    argv.push_back(vm["output"].as<std::string>());
+  }
+  if (vm.count("force")) argv.push_back("--force");
+  std::cout.flush();
+  const pid_t pid = fork();
+  if (pid < 0) throw IoError("kincal report: cannot start " + python);
+  if (pid == 0) {
+    const char* old = std::getenv("PYTHONPATH");
+    const std::string path = dir.string() + (old && *old ? ":" + std::string(old) : "");
+    setenv("PYTHONPATH", path.c_str(), 1);
+    std::vector<char*> c;
+    for (auto& a : argv) c.push_back(a.data());
+    c.push_back(nullptr);
+    execv(python.c_str(), c.data());
+    std::cerr << "kincal report: cannot run " << python << " (hint: apt-get install python3-matplotlib python3-h5py)\n";
+    _exit(kExitBadInput);
+  }
+  int status = 0;
+  if (waitpid(pid, &status, 0) < 0) throw IoError("kincal report: lost the report process");
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  std::cerr << "kincal report: the report process was killed\n";
+  return 1;
+}
+
+}  // namespace kincal::cli
