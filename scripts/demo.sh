@@ -12,3 +12,7 @@ echo "\$ kincal run configs/demo.json -o results/demo.h5 --force"
 echo
 echo "\$ kincal inspect results/demo.h5"
 "$kincal" inspect results/demo.h5
+echo
+echo "\$ kincal report results/demo.h5 -o results/demo_report.html --force"
+"$kincal" report results/demo.h5 -o results/demo_report.html --force
+echo "the demo's report: $(pwd)/results/demo_report.html"

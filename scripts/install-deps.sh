@@ -18,6 +18,7 @@ packages=(
   python3-h5py python3-numpy python3-scipy
   python3-jsonschema
   libmatio-dev python3-matplotlib chromium
+  octave
 )
 # --slurm: also a single-node Slurm and munge, for `make test-slurm` (not needed by `make test`).
 if [ "${1:-}" = "--slurm" ]; then

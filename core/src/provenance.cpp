@@ -71,8 +71,8 @@ std::string commandLine() {
 
 std::string libraryVersions() { return KINCAL_LIBRARY_VERSIONS; }
 
-void addProvenance(const RunResult& run, ResultGroup& root) {
-  ResultGroup& p = root.groups["provenance"];
+ResultGroup processProvenance() {
+  ResultGroup p;
   p.attributes["command_line"] = ResultValue::text(commandLine());
   char host[256] = {0};
   gethostname(host, sizeof host - 1);
@@ -82,6 +82,12 @@ void addProvenance(const RunResult& run, ResultGroup& root) {
   p.attributes["library_versions"] = ResultValue::text(libraryVersions());
   std::error_code ec;
   p.attributes["working_directory"] = ResultValue::text(fs::current_path(ec).string());
+  return p;
+}
+
+void addProvenance(const RunResult& run, ResultGroup& root) {
+  ResultGroup& p = root.groups["provenance"] = processProvenance();
+  std::error_code ec;
   // The plugins the run used, their files and digests.
   {
     std::vector<std::string> kinds, names, files, digests;

@@ -21,21 +21,27 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-import matplotlib
+from . import Group, Result, load
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+plt = None  # matplotlib.pyplot, imported once the input is known to be good (it takes a while)
 
-from . import Group, Result, load  # noqa: E402
 
-plt.rcParams.update({
-    "svg.fonttype": "path",   # text as paths: no font needed where the page is opened
-    "svg.hashsalt": "kincal",  # the same input gives the same page
-    "figure.dpi": 96,
-    "font.size": 9,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-})
+def _matplotlib() -> None:
+    global plt
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as pyplot
+
+    pyplot.rcParams.update({
+        "svg.fonttype": "path",   # text as paths: no font needed where the page is opened
+        "svg.hashsalt": "kincal",  # the same input gives the same page
+        "figure.dpi": 96,
+        "font.size": 9,
+        "axes.grid": True,
+        "grid.alpha": 0.3,
+    })
+    plt = pyplot
 
 STATUS_COLOURS = {"ok": "#2e7d32", "warning": "#ef6c00", "failed": "#c62828", "unknown": "#616161"}
 
@@ -515,6 +521,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f"kincal report: {out}: exists already; expected a new file (hint: --force to overwrite)", file=sys.stderr)
         return 2
     try:
+        if not os.path.isdir(a.input):
+            load(a.input)  # a readable result file before anything else
+        _matplotlib()
         page = batch_page(a.input) if os.path.isdir(a.input) else result_page(a.input)
     except OSError as e:
         print(f"kincal report: {a.input}: cannot read: {e}", file=sys.stderr)

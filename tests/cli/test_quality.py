@@ -271,6 +271,16 @@ check([str(x[0]) for x in cm["names"][:, 0]] == cal_names and np.array_equal(cm[
 check(np.array_equal(m["touches"][0, 0]["q"], tq), "mat touches q (touches × joints)")
 check(str(m["status"][0]) == status_demo, "mat status")
 
+# Octave 7 (Debian's) loads it with the same numbers, matrices the right way round
+script = ("s = load('%s'); printf('%%d %%d\\n', size(s.trajectory.club_head)); printf('%%.17g\\n', s.trajectory.club_head(2, :)); "
+          "printf('%%d %%d\\n', size(s.touches.q)); printf('%%s\\n', s.calibrate.names{end}); printf('%%s\\n', s.status);" % mat)
+p = subprocess.run(["octave-cli", "--no-gui", "--quiet", "--no-window-system", "--eval", script], capture_output=True, text=True,
+                   timeout=120)
+lines = p.stdout.split("\n")
+check(p.returncode == 0 and lines[0] == f"{ch_h5.shape[0]} 3" and [float(x) for x in lines[1:4]] == list(ch_h5[1]) and
+      lines[4] == f"{tq.shape[0]} {tq.shape[1]}" and lines[5] == cal_names[-1] and lines[6] == status_demo,
+      f"octave load: {p.returncode} {p.stdout} {p.stderr[-300:]}")
+
 model = os.path.join(TMP, "subject.json")
 rc, so, se = run("export", demo, "--format", "dh_table", "-o", model)
 check(rc == 0, f"export dh_table: {rc} {se}")

@@ -14,6 +14,10 @@ struct RunResult;
 /// Adds `/provenance` and the units and labels beside the datasets of `root` (the tree of `run`).
 void addProvenance(const RunResult& run, ResultGroup& root);
 
+/// `/provenance` without a run: command line, host, git commit and dirty flag, library versions,
+/// working directory (what a batch summary carries).
+ResultGroup processProvenance();
+
 /// The process's command line, arguments joined by spaces (each quoted when it needs it).
 std::string commandLine();
 

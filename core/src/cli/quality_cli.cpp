@@ -6,7 +6,11 @@
 #include <sstream>
 #include <vector>
 
+#include <ctime>
+
+#include "kincal/config.hpp"
 #include "kincal/error.hpp"
+#include "kincal/provenance.hpp"
 #include "kincal/format.hpp"
 #include "kincal/status.hpp"
 
@@ -135,6 +139,16 @@ int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostre
   g->datasets["at_bound"] = ResultValue::integers(at_bound, "1");
   g->datasets["chi2_dof_identify"] = ResultValue::vector(chi2_i, "1");
   g->datasets["chi2_dof_calibrate"] = ResultValue::vector(chi2_c, "1");
+  summary.groups["provenance"] = processProvenance();
+  summary.attributes["schema_version"] = ResultValue::integer(kConfigSchemaVersion);
+  {
+    const std::time_t now = std::time(nullptr);
+    std::tm tm{};
+    gmtime_r(&now, &tm);
+    char buffer[32];
+    std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    summary.attributes["created_utc"] = ResultValue::text(buffer);
+  }
   writeResultFile(h5.string(), summary, true);
   out << format("quality: %d ok, %d warning, %d failed%s\n", counts[0], counts[1], counts[2],
                 fail_on == "none" ? "" : (" (--fail-on " + fail_on + ")").c_str());
