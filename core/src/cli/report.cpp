@@ -45,7 +45,7 @@ fs::path pythonPackageDir() {
 int reportCommand(const Args& args) {
   po::options_description desc("kincal report");
   desc.add_options()("input", po::value<std::string>(), "result file (HDF5) or batch folder (summary.h5)")(
-      "output,o", po::value<std::string>(), "HTML file; default: report.html beside the input")(
+      "output,o", po::value<std::string>(), "HTML file; default: RESULT_report.html beside the result, BATCH_DIR/report.html for a batch")(
       "force", "overwrite an existing report");
   po::positional_options_description positional;
   positional.add("input", 1);
