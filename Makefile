@@ -2,8 +2,11 @@
 BUILD_DIR ?= build
 PRESET    ?= default
 JOBS      ?= 2
+# make fuzz: seconds per harness, and which harnesses (fuzz/run.sh).
+FUZZ_SECONDS ?= 180
+FUZZ_TARGETS ?= lvm session config touches hdf5
 
-.PHONY: all deps configure build demo test bench asan clean
+.PHONY: all deps configure build demo test bench asan fuzz clean
 
 all: build
 
@@ -37,5 +40,10 @@ test-slurm: build
 asan: deps
 	@cmake --preset asan >/dev/null && cmake --build --preset asan -j$(JOBS) && ctest --preset asan -j$(JOBS)
 
+# The libFuzzer harnesses (clang-14, ASan + UBSan): built, then each run FUZZ_SECONDS in turn.
+fuzz:
+	@./scripts/install-deps.sh fuzz
+	@cmake --preset fuzz >/dev/null && cmake --build --preset fuzz -j$(JOBS) && ./fuzz/run.sh build-fuzz $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+
 clean:
-	rm -rf $(BUILD_DIR) build-asan build-bench
+	rm -rf $(BUILD_DIR) build-asan build-bench build-fuzz

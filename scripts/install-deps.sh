@@ -24,6 +24,10 @@ packages=(
 if [ "${1:-}" = "--slurm" ]; then
   packages+=(slurm-wlm munge)
 fi
+# `install-deps.sh fuzz` (make fuzz): also clang and its libFuzzer/sanitizer runtime.
+if [ "${1:-}" = fuzz ]; then
+  packages+=(clang-14 libclang-rt-14-dev)
+fi
 
 missing=()
 for p in "${packages[@]}"; do
