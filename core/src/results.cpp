@@ -326,7 +326,9 @@ void writeAttribute(const Context& c, hid_t owner, const std::string& owner_path
 
 void writeGroup(const Context& c, hid_t g, const std::string& path, const ResultGroup& group) {
   for (const auto& [name, value] : group.attributes) writeAttribute(c, g, path.empty() ? "/" : path, name, value);
-  for (const auto& [name, value] : group.datasets) {
+  for (const auto& entry : group.datasets) {
+    const std::string& name = entry.first;  // not a structured binding: the lambda captures it (clang 14)
+    const ResultValue& value = entry.second;
     const std::string object = path + "/" + name;
     Handle ds;
     writeValue(
