@@ -161,6 +161,13 @@ void noteInput(const std::string& path) {
   inputs().emplace(std::make_pair(st.st_dev, st.st_ino), path);
 }
 
+void forgetInput(const std::string& path) {
+  struct stat st {};
+  if (path.empty() || ::stat(path.c_str(), &st) != 0) return;
+  std::lock_guard<std::mutex> lock(g_inputs_mutex);
+  inputs().erase(std::make_pair(st.st_dev, st.st_ino));
+}
+
 void checkNotAnInput(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) == 0) refuseInput(path, st);

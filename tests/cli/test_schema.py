@@ -74,7 +74,7 @@ def bad_config(name, change, message):
 
 
 bad_config("method", lambda d: d["identify"].update(method="drect"), '/identify/method: unknown method "drect"')
-bad_config("min_touches", lambda d: d["calibrate"].update(min_touches=0), "/calibrate/min_touches: expected 1 or more, got 0")
+bad_config("min_touches", lambda d: d["calibrate"].update(min_touches=0), "/calibrate/min_touches: expected an integer in 1..1000000, got 0")
 bad_config("colour", lambda d: d.update(colour=1), "/colour: unknown key")
 bad_config("stature", lambda d: d["identify"]["prior"].update(stature_mm=500),
            "/identify/prior/stature_mm: expected 1000..2500 mm, got 500")

@@ -28,6 +28,10 @@ namespace kincal {
 /// do not exist are ignored. Thread-safe.
 void noteInput(const std::string& path);
 
+/// Forgets `path` as an input: for a file this process wrote itself and read back to amend it
+/// (batch's summary gains its quality columns), which is its own output, not the run's input.
+void forgetInput(const std::string& path);
+
 /// Throws IoError when `path` exists and is the same file as a noted input.
 void checkNotAnInput(const std::string& path);
 

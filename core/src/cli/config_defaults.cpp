@@ -34,7 +34,8 @@ ojson identifyJson(const IdentifyOptions& o) {
   ojson j;
   j["method"] = o.method;
   j["touches"] = o.touches;
-  j["free"] = o.free;
+  // An empty list is refused as "frees nothing": the default (every length) is the key left out.
+  if (!o.free.empty()) j["free"] = o.free;
   ojson stages = ojson::array();
   for (const auto& s : o.stages) stages.push_back({{"model", s.model.name}, {"free", s.free}, {"touches", s.touches}});
   if (o.method == "staged") j["stages"] = stages;

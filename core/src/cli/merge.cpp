@@ -11,6 +11,7 @@
 #include <regex>
 
 #include "batch_support.hpp"
+#include "quality_cli.hpp"
 #include "commands.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
@@ -189,7 +190,10 @@ int mergeCommand(const Args& args) {
   }
   fs::create_directories(out);
   writeBatchSummary(out, "summary", rows, ref.provenance.config_text);
-  return reportRows(rows, format("merge of %zu shards", ref.count), (out / "summary.csv").string());
+  const int code = reportRows(rows, format("merge of %zu shards", ref.count), (out / "summary.csv").string());
+  // The quality columns, as a one-process batch adds them (from the results the rows name).
+  const int quality = batchQuality(out, "none", std::cout, dirs);
+  return code != kExitOk ? code : quality;
 }
 
 }  // namespace kincal::cli

@@ -10,6 +10,7 @@
 
 #include "kincal/config.hpp"
 #include "kincal/error.hpp"
+#include "kincal/output_file.hpp"
 #include "kincal/provenance.hpp"
 #include "kincal/format.hpp"
 #include "kincal/status.hpp"
@@ -80,7 +81,8 @@ void writeAtomically(const fs::path& path, const std::string& text) {
 
 }  // namespace
 
-int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostream& out) {
+int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostream& out,
+                 const std::vector<fs::path>& result_dirs) {
   checkFailOn(fail_on);
   const fs::path h5 = out_dir / "summary.h5", csv_path = out_dir / "summary.csv";
   ResultGroup summary = readResultFile(h5.string());
@@ -96,8 +98,13 @@ int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostre
   int counts[3] = {0, 0, 0};
   for (std::size_t i = 0; i < n; ++i) {
     std::optional<RunQuality> q;
-    if (i < results.size() && !results[i].empty() && fs::exists(out_dir / results[i])) {
-      q = readStatus(readResultFile((out_dir / results[i]).string()));
+    if (i < results.size() && !results[i].empty()) {
+      // The result next to the summary, else in one of the other folders given (a merge's shards).
+      for (const fs::path& dir : result_dirs.empty() ? std::vector<fs::path>{out_dir} : result_dirs) {
+        if (!fs::exists(dir / results[i])) continue;
+        q = readStatus(readResultFile((dir / results[i]).string()));
+        break;
+      }
     }
     if (!q) {
       RunQuality failed;
@@ -149,6 +156,7 @@ int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostre
     std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
     summary.attributes["created_utc"] = ResultValue::text(buffer);
   }
+  forgetInput(h5.string());  // read back above to amend it: this batch's own output
   writeResultFile(h5.string(), summary, true);
   out << format("quality: %d ok, %d warning, %d failed%s\n", counts[0], counts[1], counts[2],
                 fail_on == "none" ? "" : (" (--fail-on " + fail_on + ")").c_str());

@@ -25,7 +25,10 @@ void checkFailOn(const std::string& level);
 /// adds the columns quality, quality_reasons, saturated_samples, at_bound, chi2_dof_identify,
 /// chi2_dof_calibrate to both, prints the counts, and returns 1 when some session's quality is at
 /// or beyond `fail_on` ("warning" or "failed"; "none" never), else 0.
-int batchQuality(const std::filesystem::path& out_dir, const std::string& fail_on, std::ostream& out);
+/// `result_dirs`: where the results the rows name are (each row's result relative to one of them;
+/// empty: `out_dir`).
+int batchQuality(const std::filesystem::path& out_dir, const std::string& fail_on, std::ostream& out,
+                 const std::vector<std::filesystem::path>& result_dirs = {});
 
 int exportCommand(const Args& args);
 int reportCommand(const Args& args);
