@@ -108,9 +108,9 @@ with h5py.File(demo, "r") as f:
 check(line == f"status: {status} ({stage_list})", f"printed status line {line!r}")
 for s, lv, tx in reasons:
     check(f"  {'FAILED' if lv == 'failed' else 'WARNING'} {s}: {tx}" in so, f"printed reason {tx}")
-# On s02 the calibration's χ² is below its interval: the σ are pessimistic (README, docs/quality.md).
-check(status == "warning" and any(s == "calibrate" and tx.startswith("chi2 ") and " below its 99.8 % interval" in tx
-                                  for s, lv, tx in reasons), f"demo status {status} {reasons}")
+# On s02 every stage is ok with the demo's sensor priors: the calibration's χ² is inside its interval
+# (README, docs/quality.md); the rules were worked out again above from the file's own numbers.
+check(status == "ok" and reasons == [], f"demo status {status} {reasons}")
 rc, so, se = run("inspect", demo)
 check(rc == 0 and f"status: {status} ({stage_list})" in so and "calibrate: chi2 " in so, f"inspect: {so}")
 
@@ -213,7 +213,9 @@ tab = r["calibrate"].table()
 with h5py.File(demo, "r") as f:
     k = strings(f["calibrate/names"]).index("club")
     check(tab["club"] == (f["calibrate/values"][k], f["calibrate/sigma"][k], "mm"), f"reader table {tab['club']}")
-check(r.reasons and all(x.count(": ") >= 2 for x in r.reasons), f"reader reasons {r.reasons}")
+with h5py.File(demo, "r") as f:
+    file_reasons = strings(f["status/reasons"]) if "status/reasons" in f else []
+check(len(r.reasons) == len(file_reasons) and all(x.count(": ") >= 2 for x in r.reasons), f"reader reasons {r.reasons}")
 # pip-installable from the repository (no network: no build isolation, no index)
 target = os.path.join(TMP, "site")
 src_copy = os.path.join(TMP, "python_src")

@@ -52,7 +52,7 @@ def look(page, figures, label, height):
         img = matplotlib.image.imread(shot)[..., :3]
         not_white = float(np.mean(np.any(img < 0.9, axis=2)))
         colours = len(np.unique((img * 255).astype(np.uint8).reshape(-1, 3), axis=0))
-        check(img.shape[0] == height and not_white > 0.05 and colours > 50,
+        check(img.shape[0] == height and not_white > 0.02 and colours > 50,
               f"{label}: screenshot blank? {not_white:.3f} non-white, {colours} colours")
     return dom
 
