@@ -52,18 +52,6 @@ std::string sessionId(const fs::path& session_file, const fs::path& root) {
   return name.empty() ? "session" : name;
 }
 
-std::string csvField(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"') out += '"';
-    out += c == '\n' ? ' ' : c;
-  }
-  return out + "\"";
-}
-
-std::string csvNumber(double v) { return std::isfinite(v) ? format("%.10g", v) : ""; }
-
 json numberOrNull(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 double numberOf(const json& j, const char* key, const std::string& where) {
@@ -85,6 +73,18 @@ std::size_t parseCount(const std::string& text, const std::string& what) {
 }
 
 }  // namespace
+
+std::string csvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (const char c : s) {
+    if (c == '"') out += '"';
+    out += c == '\n' ? ' ' : c;
+  }
+  return out + "\"";
+}
+
+std::string csvNumber(double v, int digits) { return std::isfinite(v) ? format("%.*g", digits, v) : ""; }
 
 std::vector<BatchSession> datasetSessions(const fs::path& dataset) {
   fs::path manifest = dataset;

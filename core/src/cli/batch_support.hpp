@@ -53,6 +53,11 @@ struct BatchProvenance {
 };
 BatchProvenance batchProvenance(const nlohmann::json& config, PluginRegistry& registry);
 
+/// A CSV field: quoted (quotes doubled, newlines as spaces) when it holds a comma, quote or newline.
+std::string csvField(const std::string& s);
+/// A CSV number with `digits` significant digits; empty when not finite.
+std::string csvNumber(double v, int digits = 10);
+
 /// One line of summary.csv: the session's outcome.
 struct BatchRow {
   std::string session, status = "error", message, result;

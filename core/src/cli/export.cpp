@@ -18,6 +18,7 @@
 #include "kincal/results.hpp"
 #include "kincal/status.hpp"
 #include "quality_cli.hpp"
+#include "batch_support.hpp"
 
 namespace po = boost::program_options;
 namespace fs = std::filesystem;
@@ -38,17 +39,8 @@ struct Column {
   bool text = false;
 };
 
-std::string csvField(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"') out += '"';
-    out += c == '\n' ? ' ' : c;
-  }
-  return out + "\"";
-}
-
-std::string csvNumber(double v) { return std::isfinite(v) ? format("%.17g", v) : ""; }
+/// Numbers of the CSV export with every digit a double holds.
+std::string exactNumber(double v) { return csvNumber(v, 17); }
 
 ojson jsonNumber(double v) { return std::isfinite(v) ? ojson(v) : ojson(nullptr); }
 
@@ -190,7 +182,7 @@ void exportCsv(const ResultGroup& root, const std::string& file, const fs::path&
     for (std::size_t i = 0; i < n; ++i) {
       for (std::size_t c = 0; c < cols.size(); ++c) {
         text += c ? "," : "";
-        text += cols[c].text ? csvField(cols[c].strings[i]) : csvNumber(cols[c].numbers[i]);
+        text += cols[c].text ? csvField(cols[c].strings[i]) : exactNumber(cols[c].numbers[i]);
       }
       text += "\n";
     }

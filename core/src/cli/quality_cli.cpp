@@ -1,4 +1,5 @@
 #include "quality_cli.hpp"
+#include "batch_support.hpp"
 
 #include <cmath>
 #include <fstream>
@@ -56,17 +57,6 @@ void checkFailOn(const std::string& level) {
 
 namespace {
 
-std::string csvField(const std::string& s) {
-  if (s.find_first_of(",\"\n") == std::string::npos) return s;
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"') out += '"';
-    out += c == '\n' ? ' ' : c;
-  }
-  return out + "\"";
-}
-
-std::string csvNumber(double v) { return std::isfinite(v) ? format("%.10g", v) : ""; }
 
 void writeAtomically(const fs::path& path, const std::string& text) {
   const std::string tmp = path.string() + ".tmp";
