@@ -38,6 +38,7 @@ ImpactWindow impactWindow(const Trajectory& tr) {
 struct AtImpact {
   Eigen::Vector3d x;
   double v;
+  Eigen::Vector3d step;  ///< club head at the sample after the instant less at the one before, mm
 };
 
 AtImpact atImpact(const Chain& chain, const Eigen::MatrixXd& q, const Eigen::VectorXd& t, const ImpactWindow& w) {
@@ -48,7 +49,7 @@ AtImpact atImpact(const Chain& chain, const Eigen::MatrixXd& q, const Eigen::Vec
   forwardKinematics(chain, data, q.row(b).transpose());
   const Eigen::Vector3d xb = data.endPosition();
   const Eigen::VectorXd speed = jointRateSpeed(chain, q, t);
-  return {(1 - w.u) * xa + w.u * xb, (1 - w.u) * speed[a] + w.u * speed[b]};
+  return {(1 - w.u) * xa + w.u * xb, (1 - w.u) * speed[a] + w.u * speed[b], xb - xa};
 }
 
 /// Which source a parameter name belongs to.
@@ -194,15 +195,8 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
     const Eigen::Vector3d r = nominal.x - *trajectory.ball_mm;
     if (r.norm() > 0) miss_direction = r / r.norm();
   }
-  const Eigen::Index a = w.a - w.lo, b = std::min<Eigen::Index>(a + 1, rows - 1);
-  Eigen::Vector3d velocity;
-  {
-    ChainData data(chain);
-    forwardKinematics(chain, data, q.row(a).transpose());
-    const Eigen::Vector3d xa = data.endPosition();
-    forwardKinematics(chain, data, q.row(b).transpose());
-    velocity = data.endPosition() - xa;
-  }
+  const Eigen::Index a = w.a - w.lo;
+  const Eigen::Vector3d velocity = nominal.step;
 
   // Per source: its own block of the covariance.
   const Eigen::MatrixXd& C = estimate.covariance;

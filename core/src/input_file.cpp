@@ -187,8 +187,10 @@ std::uint64_t maxInputBytes() {
   return value;
 }
 
-std::uint64_t inputFileSize(const std::string& path, const std::string& what) {
-  const std::uint64_t limit = maxInputBytes();
+namespace {
+
+/// The stat of `path`, checked by checkStat against `limit`; throws IoError when it cannot be read.
+struct stat checkedStat(const std::string& path, const std::string& what, std::uint64_t limit) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) {
     const int error = errno;
@@ -196,19 +198,20 @@ std::uint64_t inputFileSize(const std::string& path, const std::string& what) {
                   "\" (hint: check the path and the permissions)");
   }
   checkStat(st, path, what, limit);
+  return st;
+}
+
+}  // namespace
+
+std::uint64_t inputFileSize(const std::string& path, const std::string& what) {
+  const struct stat st = checkedStat(path, what, maxInputBytes());
   noteInput(path);  // an output of this run may never be this file
   return static_cast<std::uint64_t>(st.st_size);
 }
 
 std::string readInputFile(const std::string& path, const std::string& what) {
   const std::uint64_t limit = maxInputBytes();
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) {
-    const int error = errno;
-    throw IoError(path + ": cannot open the file; expected a readable file, got \"" + std::strerror(error) +
-                  "\" (hint: check the path and the permissions)");
-  }
-  checkStat(st, path, what, limit);
+  struct stat st = checkedStat(path, what, limit);
   // O_NONBLOCK: should the path have been replaced by a FIFO since the stat, open does not wait.
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY | O_NONBLOCK);
   if (fd < 0) {
