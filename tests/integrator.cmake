@@ -2,3 +2,5 @@
 kincal_add_test(test_integrator SOURCES test_integrator.cpp)
 # The error at the ball: Jacobians, covariance and angle noise at impact.
 kincal_add_test(test_impact_error SOURCES test_impact_error.cpp)
+# Saturation repair: clipped rates reconstructed from the return to the zero posture.
+kincal_add_test(test_saturation SOURCES test_saturation.cpp)

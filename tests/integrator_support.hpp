@@ -40,10 +40,12 @@ inline Eigen::VectorXd startPosture(const ModelDescription& model) {
   return Eigen::Map<const Eigen::VectorXd>(model.start_posture.data(), model.dof());
 }
 
-/// A session at 1 kHz: the body at q0 at the zero row, moving as q0 + m.q(t − t_zero); the gyros,
+/// A session at 1 kHz: the body at q0 at the zero row, moving as q0 + m.q(t − t_zero) (any motion
+/// with q(t) and dq(t), e.g. Motion); the gyros,
 /// their axes misaligned by p's tilts, measure (1 + e) · true rate + b. `truth` gets the true
 /// angles (N × dof).
-inline GyroStream simulate(const Chain& chain, const std::vector<GyroMount>& mounts, const Motion& m,
+template <class MotionT>
+inline GyroStream simulate(const Chain& chain, const std::vector<GyroMount>& mounts, const MotionT& m,
                     const SensorParameters& p, double seconds, long zero_index,
                     Eigen::MatrixXd* truth = nullptr) {
   const auto n = static_cast<Eigen::Index>(seconds * 1000.0) + 1;

@@ -487,8 +487,39 @@ TEST_CASE("zero returns: listed windows, the true q0 there up to the repeatabili
   for (const auto& zr : exact["zero_returns"]) CHECK(zr["q"] == truth["joint_offsets_rad"]);
   cfg["timing"] = {{"zero_return_hold_s", 2}};
   CHECK_THROWS_WITH_AS(sim->simulate(model, cfg, "c: /subjects/0"),
-                       "c: /subjects/0/timing/zero_return_hold_s: has no effect without /timing/zero_returns: true",
+                       "c: /subjects/0/timing/zero_return_hold_s: has no effect without /timing/zero_returns or /timing/return_after_swing: true",
                        ConfigError);
+}
+
+TEST_CASE("a return after the swing: the last zero return, after the finish, the swing itself unchanged") {
+  const ModelDescription model = builtin::dh6();
+  auto sim = test::sensor("virtual_subject");
+  json cfg = test::subject("s12", "analog_rate_gyro");
+  const json plain_truth = json::parse(fileNamed(sim->simulate(model, cfg, "c"), "truth.json").bytes);
+  cfg["timing"] = {{"return_after_swing", true}};
+  const SimulatedSession s = sim->simulate(model, cfg, "c");
+  const Session session = sessionFromJson(json::parse(fileNamed(s, "session.json").bytes), "session.json");
+  const json truth = json::parse(fileNamed(s, "truth.json").bytes);
+  REQUIRE(session.zero_returns.size() == 1);
+  REQUIRE(session.swings.size() == 1);
+  const TimeWindow& w = session.zero_returns[0];
+  CHECK(w.start_s > session.swings[0].window.end_s + 0.5);  // after the finish's hold
+  CHECK(w.end_s - w.start_s == doctest::Approx(0.8));  // the 1 s hold less 0.1 s at both ends
+  const Eigen::VectorXd q0 = jsonVector(truth["joint_offsets_rad"]);
+  const Eigen::VectorXd q = jsonVector(truth["zero_returns"][0]["q"]);
+  CHECK((q - q0).cwiseAbs().maxCoeff() < 5 * 0.005);
+  CHECK((q - q0).cwiseAbs().maxCoeff() > 0.0);
+  int inside = 0;
+  for (const auto& row : replayRows(s)) {
+    if (!w.contains(row[0])) continue;
+    ++inside;
+    CHECK((Eigen::Map<const Eigen::VectorXd>(row.data() + 1, 6) - q).cwiseAbs().maxCoeff() < 1e-11);
+  }
+  CHECK(inside > 50);
+  // Up to the finish the session is the one without the return: the same impact.
+  REQUIRE(truth["swings"].size() == 1);
+  CHECK(truth["swings"][0]["impact"] == plain_truth["swings"][0]["impact"]);
+  CHECK(truth["swings"][0]["impact"]["t_s"].is_number());
 }
 
 TEST_CASE("the new options' bad values are errors naming their JSON pointer") {
@@ -506,7 +537,7 @@ TEST_CASE("the new options' bad values are errors naming their JSON pointer") {
       {{{"timing", {{"zero_returns", true}, {"zero_return_sigma_rad", 0.2}}}},
        "c: /subjects/0/timing/zero_return_sigma_rad: expected a repeatability 0..0.1 rad, got 0.2"},
       {{{"timing", {{"zero_return_sigma_rad", 0.01}}}},
-       "c: /subjects/0/timing/zero_return_sigma_rad: has no effect without /timing/zero_returns: true"},
+       "c: /subjects/0/timing/zero_return_sigma_rad: has no effect without /timing/zero_returns or /timing/return_after_swing: true"},
       {{{"swing", {{"follow_through", {{"scale", 1.0}, {"extra_rad", {0, 0}}}}}}},
        "c: /subjects/0/swing/follow_through/extra_rad: expected an array of 6 numbers, got [0,0]"},
       {{{"swing", {{"follow_through", {{"speed", 1.0}}}}}},

@@ -52,6 +52,26 @@ AtImpact atImpact(const Chain& chain, const Eigen::MatrixXd& q, const Eigen::Vec
   return {(1 - w.u) * xa + w.u * xb, (1 - w.u) * speed[a] + w.u * speed[b], xb - xa};
 }
 
+/// The totals and shares of `out` from its position covariance and speed variance (the miss and
+/// path directions set).
+void setTotals(ImpactError& out, const Eigen::Matrix3d& total, double speed_var) {
+  const Eigen::Vector3d& miss_direction = out.miss_direction;
+  out.position_covariance_mm2 = total;
+  out.position_sigma_mm = std::sqrt(std::max(0.0, total.trace()));
+  out.miss_sigma_mm = miss_direction.allFinite() ? std::sqrt(std::max(0.0, miss_direction.dot(total * miss_direction))) : kNaN;
+  out.speed_sigma_mps = std::sqrt(std::max(0.0, speed_var));
+  if (out.path_direction.norm() > 0) {
+    const Eigen::Vector3d& d = out.path_direction;
+    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - d * d.transpose();
+    out.across_covariance_mm2 = P * total * P;
+  }
+  double sum = 0.0;
+  for (const auto& s : out.sources) sum += std::isfinite(s.miss_sigma_mm) ? s.miss_sigma_mm * s.miss_sigma_mm : 0.0;
+  for (auto& s : out.sources) {
+    s.share = sum > 0 && std::isfinite(s.miss_sigma_mm) ? s.miss_sigma_mm * s.miss_sigma_mm / sum : 0.0;
+  }
+}
+
 /// Which source a parameter name belongs to.
 std::string sourceOf(const std::string& name, const ModelDescription& model) {
   auto starts = [&](const char* p) { return name.rfind(p, 0) == 0; };
@@ -262,22 +282,24 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
   }
 
   out.known = true;
-  out.position_covariance_mm2 = total;
-  out.position_sigma_mm = std::sqrt(std::max(0.0, total.trace()));
-  out.miss_sigma_mm = miss_direction.allFinite() ? std::sqrt(std::max(0.0, miss_direction.dot(total * miss_direction))) : kNaN;
-  out.speed_sigma_mps = std::sqrt(std::max(0.0, speed_var));
-  if (velocity.norm() > 0) {
-    const Eigen::Vector3d d = velocity.normalized();
-    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - d * d.transpose();
-    out.across_covariance_mm2 = P * total * P;
-    out.path_direction = d;
-  }
-  double sum = 0.0;
-  for (const auto& s : out.sources) sum += std::isfinite(s.miss_sigma_mm) ? s.miss_sigma_mm * s.miss_sigma_mm : 0.0;
-  for (auto& s : out.sources) {
-    s.share = sum > 0 && std::isfinite(s.miss_sigma_mm) ? s.miss_sigma_mm * s.miss_sigma_mm / sum : 0.0;
-  }
+  out.miss_direction = miss_direction;
+  if (velocity.norm() > 0) out.path_direction = velocity.normalized();
+  setTotals(out, total, speed_var);
   return out;
+}
+
+void addImpactErrorSource(ImpactError& error, const std::string& name, const Eigen::Matrix3d& position_covariance_mm2,
+                          double speed_variance) {
+  if (!error.known) return;
+  ImpactErrorSource src;
+  src.name = name;
+  src.position_sigma_mm = std::sqrt(std::max(0.0, position_covariance_mm2.trace()));
+  const Eigen::Vector3d& m = error.miss_direction;
+  src.miss_sigma_mm = m.allFinite() ? std::sqrt(std::max(0.0, m.dot(position_covariance_mm2 * m))) : kNaN;
+  src.speed_sigma_mps = std::sqrt(std::max(0.0, speed_variance));
+  error.sources.push_back(src);
+  setTotals(error, error.position_covariance_mm2 + position_covariance_mm2,
+            error.speed_sigma_mps * error.speed_sigma_mps + speed_variance);
 }
 
 }  // namespace kincal

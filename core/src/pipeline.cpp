@@ -1,5 +1,7 @@
 #include "kincal/pipeline.hpp"
 
+#include <Eigen/Cholesky>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -15,6 +17,7 @@
 #include "kincal/solver_plugin.hpp"
 #include "kincal/stages.hpp"
 #include "kincal/provenance.hpp"
+#include "kincal/saturation.hpp"
 #include "kincal/status.hpp"
 
 using nlohmann::json;
@@ -77,6 +80,46 @@ void leaveOutFlaggedTouches(Recording& recording, std::vector<std::string>& ids_
     if (ids_b) drop(*ids_b);
   }
   recording.touches = std::move(kept);
+}
+
+
+/// The saturation repair's part of the error at the ball: the amplitudes' covariance (along the
+/// columns of its Cholesky factor) and the shape's systematic part (the sine shape's figures less
+/// the default's), each through the whole trajectory again (the impact instant may move).
+void addRepairToImpactError(RunResult& run, const Chain& chain, const Chain& home, const GyroStream& clipped,
+                            const SensorParameters& p, const TrajectoryOptions& options) {
+  const SaturationRepair& repair = *run.saturation_repair;
+  const PostureIntegrator integrator(home, run.model.gyros, "trajectory (saturation repair)");
+  IntegrationRequest request;
+  request.sensitivities = false;
+  auto figuresWith = [&](const Eigen::VectorXd& A, RepairShape shape) {
+    Recording rec = run.recording;
+    const GyroStream g = repairedStream(clipped, repair.stretches, A, shape);
+    const IntegrationResult res = integrator.integrate(g, p, request);
+    for (Swing& sw : rec.swings) {
+      if (sw.first_sample >= 0) sw.q = res.q.middleRows(sw.first_sample, sw.q.rows());
+    }
+    return reconstructTrajectory(chain, rec, options).figures;
+  };
+  const PathFigures& f0 = run.trajectory->figures;
+  const Eigen::VectorXd A = repairAmplitudes(repair, RepairShape::kHermite);
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  double v = 0.0;
+  const Eigen::LLT<Eigen::MatrixXd> llt(repair.amplitude_covariance);
+  if (llt.info() == Eigen::Success) {
+    const Eigen::MatrixXd L = llt.matrixL();
+    for (Eigen::Index k = 0; k < L.cols(); ++k) {
+      const PathFigures f = figuresWith(A + L.col(k), RepairShape::kHermite);
+      const Eigen::Vector3d dx = f.impact_position_mm - f0.impact_position_mm;
+      cov += dx * dx.transpose();
+      v += (f.impact_speed_mps - f0.impact_speed_mps) * (f.impact_speed_mps - f0.impact_speed_mps);
+    }
+  }
+  addImpactErrorSource(*run.impact_error, "saturation repair", cov, v);
+  const PathFigures fs = figuresWith(repairAmplitudes(repair, RepairShape::kSine), RepairShape::kSine);
+  const Eigen::Vector3d dx = fs.impact_position_mm - f0.impact_position_mm;
+  const double dv = fs.impact_speed_mps - f0.impact_speed_mps;
+  addImpactErrorSource(*run.impact_error, "repair shape", dx * dx.transpose(), dv * dv);
 }
 
 }  // namespace
@@ -205,29 +248,63 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
   if (config.calibrate) {
     const Estimate from = last ? *last : defaultsEstimate(run.model);
     const GyroStream* gyro = run.recording.gyro ? &*run.recording.gyro : nullptr;
+    // Zero returns behind saturated rows do not see the posture truly: left to the repair below.
     run.calibrated = calibrate(run.model, run.recording.touches, from, calibrate_options, *solver, gyro,
-                               gyro ? gyro->zero_returns : std::vector<std::pair<long, long>>{});
+                               gyro ? returnsClearOfSaturation(*gyro) : std::vector<std::pair<long, long>>{});
     last = &*run.calibrated;
-    if (run.calibrated->sensor_parameters.size() > 0 && gyro) {
-      // The swings read again with the calibrated sensors (gains, zero posture, biases).
-      const Chain home = chainOf(run.model, nullptr);  // the integrator keeps a reference to it
-      const PostureIntegrator integrator(home, run.model.gyros, "trajectory");
-      IntegrationRequest request;
-      request.sensitivities = false;
-      const IntegrationResult res = integrator.integrate(
-          *gyro,
-          SensorParameters::unpack(run.calibrated->sensor_parameters, run.model.dof(),
-                                   static_cast<int>(run.model.gyros.size())),
-          request);
-      for (Swing& swing : run.recording.swings) {
-        if (swing.first_sample < 0) continue;
-        swing.q = res.q.middleRows(swing.first_sample, swing.q.rows());
+  }
+  // The swing read again from the gyro stream: with the calibrated sensors (gains, zero posture,
+  // biases, tilts) and with its saturated rates repaired (kincal/saturation.hpp).
+  const int ng = static_cast<int>(run.model.gyros.size());
+  const bool sensors_calibrated = run.calibrated && run.calibrated->sensor_parameters.size() > 0;
+  const SensorParameters sensor_p =
+      sensors_calibrated ? SensorParameters::unpack(run.calibrated->sensor_parameters, run.model.dof(), ng)
+                         : SensorParameters::zero(run.model.dof(), ng);
+  const Chain home = chainOf(run.model, nullptr);  // the integrator keeps a reference to it
+  std::optional<GyroStream> clipped;               // the stream as read, when repaired
+  if (config.trajectory && run.recording.gyro) {
+    const Swing* swing = nullptr;
+    for (const Swing& s : run.recording.swings) {
+      if (config.trajectory->swing.empty() ? swing == nullptr : s.id == config.trajectory->swing) swing = &s;
+    }
+    if (swing && swing->first_sample >= 0) {
+      GyroStream& gyro = *run.recording.gyro;
+      SaturationRepair repair =
+          repairSaturation(home, run.model.gyros, gyro, sensor_p, swing->first_sample,
+                           swing->first_sample + static_cast<long>(swing->q.rows()), gyro.zero_returns,
+                           calibrate_options.sensor.zero_return_sigma_rad, "trajectory (saturation repair)");
+      if (repair.needed) {
+        if (repair.repaired) {
+          clipped = gyro;
+          gyro = repairedStream(*clipped, repair.stretches, repairAmplitudes(repair, RepairShape::kHermite),
+                                RepairShape::kHermite);
+        }
+        run.saturation_repair = std::move(repair);
       }
+    }
+  }
+  if (run.recording.gyro && (sensors_calibrated || clipped)) {
+    const PostureIntegrator integrator(home, run.model.gyros, "trajectory");
+    IntegrationRequest request;
+    request.sensitivities = false;
+    const IntegrationResult res = integrator.integrate(*run.recording.gyro, sensor_p, request);
+    for (Swing& swing : run.recording.swings) {
+      if (swing.first_sample < 0) continue;
+      swing.q = res.q.middleRows(swing.first_sample, swing.q.rows());
     }
   }
   if (config.trajectory) {
     const Chain chain = chainOf(run.model, last);
     run.trajectory = reconstructTrajectory(chain, run.recording, *config.trajectory);
+    if (clipped) {
+      for (std::string& flag : run.trajectory->flags) {
+        const std::size_t at = flag.find(" are saturated: the impact speed");
+        if (at != std::string::npos) {
+          flag = flag.substr(0, at) + " are saturated and repaired from the return to the zero posture after the swing "
+                                      "(kincal/saturation.hpp): the angles there are reconstructed, not measured";
+        }
+      }
+    }
     if (last) {
       long first_sample = -1;
       for (const Swing& swing : run.recording.swings) {
@@ -236,6 +313,9 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
       const GyroStream* gyro = run.recording.gyro ? &*run.recording.gyro : nullptr;
       run.impact_error = impactError(chain, run.model, *last, *run.trajectory, gyro, first_sample,
                                      "trajectory (error at the ball)");
+      if (clipped && run.impact_error->known) {
+        addRepairToImpactError(run, chain, home, *clipped, sensor_p, *config.trajectory);
+      }
     }
   }
   run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -497,6 +577,48 @@ ResultGroup resultTree(const RunResult& run) {
       }
     }
   }
+  if (run.saturation_repair && root.groups.count("trajectory")) {
+    const SaturationRepair& r = *run.saturation_repair;
+    ResultGroup& u = root.groups["trajectory"].groups["saturation_repair"];
+    u.attributes["repaired"] = ResultValue::integer(r.repaired ? 1 : 0);
+    u.attributes["reason"] = ResultValue::text(r.reason);
+    u.attributes["shape"] = ResultValue::text("hermite (the neighbours' values and slopes + A 16 u^2 (1-u)^2)");
+    u.attributes["return_sigma_rad"] = ResultValue::number(r.return_sigma_rad);
+    const Eigen::VectorXd& t = run.recording.gyro->t_s;
+    if (r.return_rows.first >= 0) {
+      u.attributes["return_window_s"] =
+          ResultValue::vector((Eigen::VectorXd(2) << t[r.return_rows.first], t[r.return_rows.second - 1]).finished(), "s");
+    }
+    if (r.repaired) {
+      u.attributes["chi2"] = ResultValue::number(r.chi2);
+      u.attributes["chi2_dof"] = ResultValue::integer(r.chi2_dof);
+      u.datasets["return_residual_before"] = ResultValue::vector(r.return_residual_before_rad, "rad");
+      u.datasets["return_residual"] = ResultValue::vector(r.return_residual_rad, "rad");
+      u.datasets["amplitude_covariance"] = ResultValue::matrix(r.amplitude_covariance, "(rad/s)^2");
+    }
+    const auto k = static_cast<Eigen::Index>(r.stretches.size());
+    std::vector<std::string> gyros;
+    Eigen::VectorXd start(k), end(k), amplitude(k), sigma(k), sine(k), peak(k), sign(k);
+    for (Eigen::Index i = 0; i < k; ++i) {
+      const SaturatedStretch& st = r.stretches[static_cast<std::size_t>(i)];
+      gyros.push_back(run.model.gyros[static_cast<std::size_t>(st.gyro)].name);
+      start[i] = t[st.first];
+      end[i] = t[st.last - 1];
+      amplitude[i] = st.amplitude_rad_s;
+      sigma[i] = st.sigma_rad_s;
+      sine[i] = st.sine_amplitude_rad_s;
+      peak[i] = st.peak_rad_s;
+      sign[i] = st.sign;
+    }
+    u.datasets["gyro"] = ResultValue::stringList(gyros);
+    u.datasets["start_s"] = ResultValue::vector(start, "s (first saturated sample)");
+    u.datasets["end_s"] = ResultValue::vector(end, "s (last saturated sample)");
+    u.datasets["side"] = ResultValue::vector(sign, "1 (+1 upper limit, -1 lower)");
+    u.datasets["amplitude"] = ResultValue::vector(amplitude, "rad/s");
+    u.datasets["amplitude_sigma"] = ResultValue::vector(sigma, "rad/s");
+    u.datasets["amplitude_alternative"] = ResultValue::vector(sine, "rad/s (first-order slopes + A sin(pi u))");
+    u.datasets["peak"] = ResultValue::vector(peak, "rad/s (largest |repaired rate|)");
+  }
   root.groups["status"] = statusTree(assessRun(run));
   addProvenance(run, root);
   return root;
@@ -566,6 +688,30 @@ void estimateSummary(const Estimate& e, const std::optional<Truth>& truth, const
                 e.touch_ids.size(), e.report.iterations, e.report.seconds);
 }
 
+/// The saturation repair in words: what was clipped, how it was repaired, how well the return fits.
+std::string repairSummary(const SaturationRepair& r, const ModelDescription& model, const Recording& rec) {
+  const Eigen::VectorXd& t = rec.gyro->t_s;
+  std::string out;
+  long samples = 0;
+  for (const auto& st : r.stretches) samples += st.last - st.first;
+  if (!r.repaired) {
+    return format("  saturation: %zu stretches (%ld gyro samples) at the limit, NOT repaired: %s\n", r.stretches.size(),
+                  samples, r.reason.c_str());
+  }
+  out += format("  saturation repair  %zu stretches (%ld gyro samples) from the return to the zero posture at t = %.2f s "
+                "(repeatability %.4f rad): return residual %.4f rad before, %.4f rad after (chi2 %.2f for %d dof)\n",
+                r.stretches.size(), samples, t[r.return_rows.first], r.return_sigma_rad, r.return_residual_before_rad.norm(),
+                r.return_residual_rad.norm(), r.chi2, r.chi2_dof);
+  for (const auto& st : r.stretches) {
+    out += format("    %-22s t = %.3f..%.3f s (%ld samples): peak %7.1f deg/s (limit %.0f), excess %+.2f ± %.2f rad/s\n",
+                  model.gyros[static_cast<std::size_t>(st.gyro)].name.c_str(), t[st.first], t[st.last - 1],
+                  st.last - st.first, st.peak_rad_s * 180.0 / 3.14159265358979323846,
+                  rec.gyro->limit.size() > st.gyro ? rec.gyro->limit[st.gyro] * 180.0 / 3.14159265358979323846 : 0.0,
+                  st.amplitude_rad_s, st.sigma_rad_s);
+  }
+  return out;
+}
+
 }  // namespace
 
 std::string runSummary(const RunResult& run) {
@@ -606,6 +752,7 @@ std::string runSummary(const RunResult& run) {
     if (t.truth_known) {
       out += format("  path error         %9.2f mm RMS, %.2f mm max\n", t.rms_error_mm, t.max_error_mm);
     }
+    if (run.saturation_repair) out += repairSummary(*run.saturation_repair, run.model, run.recording);
     for (const auto& flag : t.flags) out += "  WARNING: " + flag + "\n";
   }
   out += format("total %.3f s\n", run.seconds);

@@ -221,11 +221,23 @@ RunQuality assessRun(const RunResult& run, const QualityRules& rules) {
       }
     }
     const long n = static_cast<long>(t.t_s.size());
-    if (c.saturated_before_impact > 0) {
+    const SaturationRepair* repair = run.saturation_repair ? &*run.saturation_repair : nullptr;
+    if (c.saturated_before_impact > 0 && repair && repair->repaired) {
+      const bool sigma = run.impact_error && run.impact_error->known;
+      s.add(Quality::kWarning,
+            format("%ld of the %ld samples up to impact are saturated and repaired from the return to the zero posture "
+                   "after the swing: the angles there are reconstructed, not measured%s",
+                   c.saturated_before_impact, impact + 1,
+                   sigma ? format(", and the figures carry the repair's uncertainty (miss ± %.1f mm, impact speed ± %.2f m/s)",
+                                  run.impact_error->miss_sigma_mm, run.impact_error->speed_sigma_mps)
+                               .c_str()
+                         : ""));
+    } else if (c.saturated_before_impact > 0) {
       s.add(Quality::kFailed,
             format("%ld of the %ld samples up to impact are saturated: the gyro rates were clipped, so the angles, the "
-                   "path, the miss and the impact speed are computed from saturated data and cannot be trusted",
-                   c.saturated_before_impact, impact + 1));
+                   "path, the miss and the impact speed are computed from saturated data and cannot be trusted%s",
+                   c.saturated_before_impact, impact + 1,
+                   repair && !repair->reason.empty() ? (" (not repaired: " + repair->reason + ")").c_str() : ""));
     }
     if (c.saturated_swing_samples > c.saturated_before_impact) {
       s.add(Quality::kWarning, format("%ld samples after impact are saturated: the follow-through is not reliable",

@@ -83,7 +83,10 @@ def check_status_against_rules(path, label):
             if before:
                 check(got and got[0] == ("failed", f"{before} of the {impact + 1} samples up to impact are saturated: the "
                                          "gyro rates were clipped, so the angles, the path, the miss and the impact "
-                                         "speed are computed from saturated data and cannot be trusted"),
+                                         "speed are computed from saturated data and cannot be trusted (not repaired: "
+                                         "no return to the zero posture after the saturated samples (session.json "
+                                         "zero_returns; the protocol's return after the swing) to tell how far the "
+                                         "gyros turned)"),
                       f"{label}: trajectory reason {got}")
             else:
                 check(not [g for g in got if g[0] == "failed"], f"{label}: no trajectory failure expected: {got}")

@@ -22,6 +22,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -58,6 +59,8 @@ struct ImpactError {
   Eigen::Matrix3d across_covariance_mm2 = Eigen::Matrix3d::Zero();
   double speed_sigma_mps = 0.0;    ///< 1σ of the impact speed, m/s
   Eigen::Vector3d path_direction = Eigen::Vector3d::Zero();  ///< unit direction of the path at impact
+  /// Unit direction from the ball to the club head at impact (NaN without a ball).
+  Eigen::Vector3d miss_direction = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   std::vector<ImpactErrorSource> sources;
   /// The Jacobians: ∂(position)/∂θ (3 × n, mm per unit) and ∂(speed)/∂θ (n, m/s per unit), θ the
   /// estimate's names in order.
@@ -74,6 +77,12 @@ struct ImpactError {
 ImpactError impactError(const Chain& chain, const ModelDescription& model, const Estimate& estimate,
                         const Trajectory& trajectory, const GyroStream* gyro, long first_sample,
                         const std::string& where);
+
+/// Adds a source that is not among the estimate's parameters (e.g. the saturation repair): its
+/// position covariance (mm²) and speed variance ((m/s)²) join the totals — the miss σ, the across
+/// covariance and every source's share are updated; independent of the other sources.
+void addImpactErrorSource(ImpactError& error, const std::string& name, const Eigen::Matrix3d& position_covariance_mm2,
+                          double speed_variance);
 
 /// The squared Mahalanobis distance of `error` (mm) under `covariance` (mm²) across the path:
 /// both with the direction `velocity` projected out (2 degrees of freedom; χ²₂ ≤ 5.991 holds 95 %).

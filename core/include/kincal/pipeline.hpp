@@ -14,6 +14,7 @@
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
 #include "kincal/impact_error.hpp"
+#include "kincal/saturation.hpp"
 #include "kincal/trajectory.hpp"
 
 namespace kincal {
@@ -31,6 +32,9 @@ struct RunResult {
   std::optional<Trajectory> trajectory; ///< trajectory, when run
   /// The error at the ball of the trajectory (kincal/impact_error.hpp), when it ran after an estimate.
   std::optional<ImpactError> impact_error;
+  /// The saturation repair of the trajectory's swing (kincal/saturation.hpp), when it had
+  /// saturated samples (repaired or not: `repaired`, `reason`).
+  std::optional<SaturationRepair> saturation_repair;
   double seconds = 0.0;         ///< wall time of the run
 
   /// True when every solve converged.

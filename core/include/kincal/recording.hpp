@@ -56,6 +56,9 @@ struct GyroStream {
   long zero_index = 0;        ///< the row at which the body is in the zero posture (the zero window's first)
   long zero_end = 0;          ///< one past the zero window's last row
   std::vector<unsigned char> saturated;  ///< per row: 1 when any gyro is at its limit (N)
+  /// Per row and gyro, row-major (N × gyros): 1 where that gyro is at its limit; empty when the
+  /// sensor does not say which (then `saturated` alone is known).
+  std::vector<unsigned char> saturated_by_gyro;
   /// Per gyro: the white-noise 1σ of one sample's rate, rad/s, measured over the zero window
   /// (empty when unknown).
   Eigen::VectorXd rate_noise;

@@ -173,6 +173,7 @@ class GyroAdc final : public SensorPlugin {
     const std::size_t ng = model.gyros.size();
     Eigen::MatrixXd rate_dps(n, static_cast<Eigen::Index>(ng));
     std::vector<unsigned char> saturated(static_cast<std::size_t>(n), 0);
+    std::vector<unsigned char> saturated_by_gyro(static_cast<std::size_t>(n) * ng, 0);
     std::vector<long> saturated_count(ng, 0);
     for (std::size_t g = 0; g < ng; ++g) {
       const ChannelSpec& spec = *by_gyro[g];
@@ -204,6 +205,7 @@ class GyroAdc final : public SensorPlugin {
         rate_dps(i, static_cast<Eigen::Index>(g)) = r;
         if (sat) {
           saturated[static_cast<std::size_t>(i)] = 1;
+          saturated_by_gyro[static_cast<std::size_t>(i) * ng + g] = 1;
           ++saturated_count[g];
         }
       }
@@ -406,6 +408,7 @@ class GyroAdc final : public SensorPlugin {
     stream.zero_index = static_cast<long>(z0);
     stream.zero_end = static_cast<long>(z1);
     stream.saturated = saturated;
+    stream.saturated_by_gyro = std::move(saturated_by_gyro);
     stream.rate_noise.resize(static_cast<Eigen::Index>(ng));
     stream.limit.resize(static_cast<Eigen::Index>(ng));
     for (std::size_t g = 0; g < ng; ++g) {

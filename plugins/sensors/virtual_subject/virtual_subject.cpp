@@ -504,7 +504,8 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
   // --- timing
   const json timing = cfg.contains("timing") ? cfg["timing"] : json::object();
   c.object(timing, "/timing", {"zero_s", "move_s", "hold_s", "address_s", "backswing_s", "top_s", "finish_s", "pre_motion_s",
-                               "pre_motion_rad", "session_s", "zero_returns", "zero_return_hold_s", "zero_return_sigma_rad"});
+                               "pre_motion_rad", "session_s", "zero_returns", "zero_return_hold_s", "zero_return_sigma_rad",
+                               "return_after_swing"});
   const double zero_s = c.positive(timing, "/timing", "zero_s", 2.0);
   const double move_s = c.positive(timing, "/timing", "move_s", 1.5);
   const double hold_s = c.positive(timing, "/timing", "hold_s", 1.5);
@@ -532,8 +533,12 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
   if (zero_return_sigma_rad > 0.1) {
     c.fail("/timing/zero_return_sigma_rad", format("expected a repeatability 0..0.1 rad, got %g", zero_return_sigma_rad));
   }
+  // A return to the zero posture after the swing's finish: what saturation repair needs.
+  const bool return_after_swing = c.boolean(timing, "/timing", "return_after_swing", false);
   for (const char* key : {"zero_return_hold_s", "zero_return_sigma_rad"}) {
-    if (timing.contains(key) && !zero_returns) c.fail(std::string("/timing/") + key, "has no effect without /timing/zero_returns: true");
+    if (timing.contains(key) && !zero_returns && !return_after_swing) {
+      c.fail(std::string("/timing/") + key, "has no effect without /timing/zero_returns or /timing/return_after_swing: true");
+    }
   }
 
   // --- touches
@@ -721,13 +726,16 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
 
   // --- the zero returns: the same q0 up to the repeatability, one after each touch
   std::vector<Eigen::VectorXd> return_q;
+  auto drawReturn = [&] {
+    Eigen::VectorXd q = sim.q_zero;
+    for (int j = 0; j < dof; ++j) q[j] += zero_return_sigma_rad * return_rng.normal();
+    return q;
+  };
   if (zero_returns) {
-    for (std::size_t k = 0; k < sim.touches.size(); ++k) {
-      Eigen::VectorXd q = sim.q_zero;
-      for (int j = 0; j < dof; ++j) q[j] += zero_return_sigma_rad * return_rng.normal();
-      return_q.push_back(q);
-    }
+    for (std::size_t k = 0; k < sim.touches.size(); ++k) return_q.push_back(drawReturn());
   }
+  const bool swing_return = return_after_swing && sim.has_swing;
+  const Eigen::VectorXd after_swing_q = swing_return ? drawReturn() : Eigen::VectorXd();
 
   // --- the timeline; `extra` lengthens every touch hold and the idle stretch after the swing
   const double margin = 0.25, return_margin = 0.1;
@@ -779,7 +787,15 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
       }
       sim.timeline.hold(q_finish, finish_s);
       sim.swing_window = {swing_start - 0.2, sim.timeline.end() - 0.5};
-      if (extra > 0.0) sim.timeline.hold(q_finish, extra);
+      Eigen::VectorXd q_last = q_finish;
+      if (swing_return) {
+        sim.timeline.move(q_finish, after_swing_q, move_s);
+        const double r0 = sim.timeline.end();
+        sim.timeline.hold(after_swing_q, zero_return_hold_s);
+        sim.zero_returns.push_back({{r0 + return_margin, r0 + zero_return_hold_s - return_margin}, after_swing_q});
+        q_last = after_swing_q;
+      }
+      if (extra > 0.0) sim.timeline.hold(q_last, extra);
     } else {
       sim.timeline.hold(q_prev, 1.0 + extra);
     }
