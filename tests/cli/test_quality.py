@@ -321,4 +321,46 @@ with open(cfg, "w") as f:
 rc, so, se = run("run", cfg, "-o", os.path.join(TMP, "again.h5"))
 check(rc == 0 and "calibrate (" in so, f"run with the exported model: {rc} {se[-500:]}")
 
+# --- a saturated analog swing with a return to the zero posture after it: repaired, the status
+# warns instead of failing, the figures come close to the truth and carry the repair's σ
+simcfg = os.path.join(TMP, "sat_sim.json")
+with open("configs/simulate_demo.json") as f:
+    sd = json.load(f)
+sd["defaults"]["timing"] = {"return_after_swing": True}
+sd["subjects"] = [{"id": "r01", "seed": 1, "profile": "analog_rate_gyro", "body": {"stature_mm": 1780, "sex": "male"}}]
+with open(simcfg, "w") as f:
+    json.dump(sd, f)
+rc, so, se = run("simulate", simcfg, "-o", os.path.join(TMP, "sat"))
+check(rc == 0, f"simulate with a return after the swing: {rc} {se[-500:]}")
+with open("configs/demo.json") as f:
+    c = json.load(f)
+c["sensor"]["session"] = os.path.join(TMP, "sat", "r01", "session.json")
+c["identify"]["prior"]["stature_mm"] = 1780
+c.pop("output", None)
+cfg = os.path.join(TMP, "sat_run.json")
+with open(cfg, "w") as f:
+    json.dump(c, f)
+out = os.path.join(TMP, "sat_run.h5")
+rc, so, se = run("run", cfg, "-o", out)
+check(rc == 0 and "saturation repair  " in so and "status: warning" in so, f"repaired run: {rc}\n{so[-1500:]}\n{se[-500:]}")
+with h5py.File(out, "r") as f:
+    r = f["/trajectory/saturation_repair"]
+    tr = f["/trajectory"]
+    ie = f["/trajectory/impact_error"]
+    check(int(r.attrs["repaired"]) == 1 and text(r.attrs["reason"]) == "", "repaired flag")
+    # the posture at the return: far off with the clipped rates, back within the repeatability
+    before, after = r["return_residual_before"][()], r["return_residual"][()]
+    check(np.linalg.norm(before) > 1.0 and np.max(np.abs(after)) < 3 * r.attrs["return_sigma_rad"],
+          f"return residual {before} -> {after}")
+    check(len(r["gyro"]) >= 6 and np.all(r["peak"][()] >= 300 * np.pi / 180 - 1e-9), "stretches and peaks")
+    # against the truth: the impact speed within its predicted 3σ (27-35 m/s low without repair)
+    dv = tr.attrs["impact_speed_mps"] - tr.attrs["truth_impact_speed_mps"]
+    sv = ie.attrs["speed_sigma_mps"]
+    check(abs(dv) < 10 and abs(dv) <= 3 * sv, f"impact speed error {dv} m/s, sigma {sv}")
+    names = strings(ie["source_names"])
+    check("saturation repair" in names and "repair shape" in names, f"repair sources {names}")
+    reasons = [text(x) for x in f["/status/reasons"][()]]
+    check(any("saturated and repaired from the return to the zero posture after the swing" in x for x in reasons),
+          f"status reason {reasons}")
+
 finish()
