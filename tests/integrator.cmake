@@ -4,3 +4,5 @@ kincal_add_test(test_integrator SOURCES test_integrator.cpp)
 kincal_add_test(test_impact_error SOURCES test_impact_error.cpp)
 # Saturation repair: clipped rates reconstructed from the return to the zero posture.
 kincal_add_test(test_saturation SOURCES test_saturation.cpp)
+# The designed protocol: its criterion against central differences, against the thesis rig.
+kincal_add_test(test_design SOURCES test_design.cpp)

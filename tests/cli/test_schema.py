@@ -39,7 +39,8 @@ def load(path):
 
 
 # --- every shipped file validates
-OTHER_FORMATS = {"configs/simulate_demo.json", "configs/study.json", "configs/study_smoke.json"}  # not run configs
+OTHER_FORMATS = {"configs/simulate_demo.json", "configs/study.json", "configs/study_smoke.json",
+                 "configs/study_designed.json"}  # not run configs (configs/protocols/: protocol files)
 run_configs = sorted(set(glob.glob("configs/*.json")) - OTHER_FORMATS) + sorted(glob.glob("tests/golden/*/config.json"))
 check(len(run_configs) >= 7, f"run configs: {run_configs}")
 for path in run_configs:

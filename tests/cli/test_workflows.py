@@ -200,4 +200,38 @@ for command in ["plugins", "fk", "identify", "simulate", "read-sensor", "run", "
 rc, so, se = run("check", "--help")
 check("--rtol arg (=1e-6)" in so and "--atol arg (=1e-9)" in so and "e-07" not in so, f"check defaults:\n{so}")
 
+# --- kincal design: a protocol file, and a study that takes it as {"file": PATH}
+proto = os.path.join(TMP, "designed_k6.json")
+rc, so, se = run("design", "--model", "dh6", "--touches", "6", "--baseline", "configs/simulate_demo.json", "-o", proto,
+                 "--bodies", "6", "--candidates", "300", "--random-sets", "20")
+check(rc == 0 and "  designed  " in so and "baseline (12 pts)" in so and "random sets (20)" in so, f"design: {rc}\n{so}{se}")
+if rc == 0:
+    with open(proto) as f:
+        p = json.load(f)
+    d = p["design"]
+    check(p["identify"] == ["I1", "I2"] and p["calibrate"] == [f"D{k}" for k in range(1, 7)], f"design ids {p}")
+    check([t["id"] for t in p["touches"]] == ["I1", "I2"] + [f"D{k}" for k in range(1, 7)], "design touches")
+    # the design beats the thesis rig's points and the median random set, by its own bound
+    check(0 < d["criterion_mm"] < d["random_median_mm"] and d["criterion_mm"] < d["baseline_criterion_mm"],
+          f"design criteria {d['criterion_mm']} {d['random_median_mm']} {d['baseline_criterion_mm']}")
+    rc2, so2, se2 = run("design", "--model", "dh6", "--touches", "6", "--baseline", "configs/simulate_demo.json", "-o",
+                        proto, "--bodies", "6", "--candidates", "300", "--random-sets", "20")
+    check(rc2 == 2 and "exists" in se2, f"design refuses to overwrite: {rc2} {se2}")
+    with open("configs/study_smoke.json") as f:
+        st = json.load(f)
+    st["profiles"] = {"mems_consumer": {}}
+    st["protocols"] = {"designed": {"file": proto}}
+    st["subjects"] = 1
+    scfg = os.path.join(TMP, "study_designed.json")
+    with open(scfg, "w") as f:
+        json.dump(st, f)
+    sout = os.path.join(TMP, "study_designed.h5")
+    rc3, so3, se3 = run("study", scfg, "-o", sout)
+    check(rc3 == 0 and "mems_consumer.designed" in so3, f"study with a protocol file: {rc3}\n{so3}{se3[-800:]}")
+    st["protocols"] = {"designed": {"file": os.path.join(TMP, "nope.json")}}
+    with open(scfg, "w") as f:
+        json.dump(st, f)
+    rc4, so4, se4 = run("study", scfg, "-o", sout, "--force")
+    check(rc4 == 2 and "/protocols/designed/file: " in se4 and "nope.json" in se4, f"study, missing protocol file: {rc4} {se4}")
+
 finish()

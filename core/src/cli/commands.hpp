@@ -35,6 +35,7 @@ void printCommandHelp(std::ostream& out, const std::string& usage, const std::st
 
 int pluginsCommand(const Args& args);
 int fkCommand(const Args& args);
+int designCommand(const Args& args);
 int identifyCommand(const Args& args);
 int simulateCommand(const Args& args);
 int readSensorCommand(const Args& args);

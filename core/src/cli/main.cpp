@@ -54,6 +54,10 @@ const Command kCommands[] = {
     {"study",
      "kincal study STUDY.json -o OUT.h5 [--force] [--subjects N] [--seed S] [--only-cell NAME]... [-j N] [--json]",
      "Monte-Carlo accuracy study over virtual subjects (profiles x protocols x noise levels)", kincal::cli::studyCommand},
+    {"design",
+     "kincal design --model NAME --touches K --baseline FILE -o PROTOCOL.json [--candidates N] [--bodies B] [--seed S] "
+     "[--angle-sigma RAD] [--position-sigma MM] [--random-sets R] [--min-rcond R] [--force] [--json]",
+     "a calibration protocol designed for a population of bodies (A-optimal rig points)", kincal::cli::designCommand},
     {"check", "kincal check RESULT --against GOLDEN [--rtol R] [--atol A] [--only PATTERN]... [--ignore PATTERN]... [--tolerances FILE]",
      "compare result files (or folders) value by value", kincal::cli::checkCommand},
     {"inspect", "kincal inspect RESULT [--tree]", "a readable summary of a result file", kincal::cli::inspectCommand},

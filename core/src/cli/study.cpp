@@ -225,12 +225,29 @@ std::vector<std::string> idList(const json& j, const std::string& ptr,
   return out;
 }
 
-Protocol parseProtocol(const std::string& name, const json& j, const std::string& ptr,
+Protocol parseProtocol(const std::string& name, const json& given, const std::string& ptr,
                        std::vector<std::string>& problems) {
   Protocol p;
   p.name = name;
+  json j = given;
+  if (j.is_object() && j.contains("file")) {
+    // A protocol file (kincal design): its touches, identify and calibrate; its design record aside.
+    checkKeys(j, ptr, {"file", "notes"}, problems);
+    if (!j["file"].is_string()) {
+      problems.push_back(ptr + "/file: expected a path (string), got " + shown(j["file"]));
+      return p;
+    }
+    const std::string file = j["file"].get<std::string>();
+    try {
+      j = kincal::readJsonFile(file, "a protocol file");
+    } catch (const Error& e) {
+      problems.push_back(ptr + "/file: " + e.what());
+      return p;
+    }
+    if (j.is_object()) j.erase("design");
+  }
   if (!j.is_object()) {
-    problems.push_back(ptr + ": expected an object {touches, identify, calibrate}, got " +
+    problems.push_back(ptr + ": expected an object {touches, identify, calibrate} or {file}, got " +
                        shown(j));
     return p;
   }

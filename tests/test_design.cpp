@@ -1,0 +1,115 @@
+// The designed protocol: its criterion against an independent computation (the Fisher
+// information of each touch from central differences of forward kinematics in the lengths, zero
+// offsets and scales, and of the angles, instead of the chain's analytic Jacobians), and the
+// design against the thesis rig's points and random sets of the same candidates.
+#include <doctest/doctest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <vector>
+
+#include "builtin_models.hpp"
+#include "kincal/chain.hpp"
+#include "kincal/design.hpp"
+
+using namespace kincal;
+
+namespace {
+
+/// The end position of `model` with lengths l, zero offsets z and scales (1 + s) at posture q.
+Eigen::Vector3d endAt(const ModelDescription& model, const Eigen::VectorXd& l, const Eigen::VectorXd& z,
+                      const Eigen::VectorXd& s, const Eigen::VectorXd& q) {
+  Chain chain(model);
+  chain.setParameters(l);
+  chain.setJointOffsets(z);
+  chain.setJointScales(Eigen::VectorXd::Ones(model.dof()) + s);
+  ChainData data(chain);
+  forwardKinematics(chain, data, q);
+  return data.endPosition();
+}
+
+/// The criterion of touches at postures `qs` of one body, by central differences.
+double criterionByDifferences(const ModelDescription& model, const Eigen::VectorXd& lengths,
+                              const std::vector<Eigen::VectorXd>& qs, const DesignOptions& o) {
+  const int nl = static_cast<int>(lengths.size()), dof = model.dof(), P = nl + 2 * dof;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(P, P);
+  for (int i = 0; i < nl; ++i) A(i, i) = 1.0 / (o.length_prior_sigma_mm * o.length_prior_sigma_mm);
+  for (int i = 0; i < dof; ++i) {
+    A(nl + i, nl + i) = 1.0 / (o.zero_prior_sigma_rad * o.zero_prior_sigma_rad);
+    A(nl + dof + i, nl + dof + i) = 1.0 / (o.scale_prior_sigma * o.scale_prior_sigma);
+  }
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(dof);
+  for (const auto& q : qs) {
+    Eigen::MatrixXd J(3, P), Jq(3, dof);
+    for (int k = 0; k < P; ++k) {
+      Eigen::VectorXd lp = lengths, lm = lengths, zp = zero, zm = zero, sp = zero, sm = zero;
+      const double h = k < nl ? 1e-3 : 1e-6;
+      if (k < nl) lp[k] += h, lm[k] -= h;
+      else if (k < nl + dof) zp[k - nl] += h, zm[k - nl] -= h;
+      else sp[k - nl - dof] += h, sm[k - nl - dof] -= h;
+      J.col(k) = (endAt(model, lp, zp, sp, q) - endAt(model, lm, zm, sm, q)) / (2 * h);
+    }
+    for (int j = 0; j < dof; ++j) {
+      Eigen::VectorXd qp = q, qm = q;
+      qp[j] += 1e-6, qm[j] -= 1e-6;
+      Jq.col(j) = (endAt(model, lengths, zero, zero, qp) - endAt(model, lengths, zero, zero, qm)) / 2e-6;
+    }
+    const Eigen::Matrix3d S = o.position_sigma_mm * o.position_sigma_mm * Eigen::Matrix3d::Identity() +
+                              o.angle_sigma_rad * o.angle_sigma_rad * Jq * Jq.transpose();
+    A += J.transpose() * S.inverse() * J;
+  }
+  const Eigen::MatrixXd C = A.inverse();
+  return std::sqrt(C.topLeftCorner(nl, nl).trace() / nl);
+}
+
+}  // namespace
+
+TEST_CASE("design: the criterion equals the Fisher information by central differences") {
+  const ModelDescription model = builtin::byName("dh6");
+  DesignOptions o;
+  o.bodies = 1;
+  o.touches = 6;
+  o.candidates = 120;
+  o.random_sets = 0;
+  const DesignResult r = designProtocol(model, o, {});
+  REQUIRE(r.chosen.size() == 6);
+  // One body: the population's first; its postures at the chosen points come from the design's own
+  // rule, so take the nominal body (bodies = 1 draws a scaled one): compare on the nominal body.
+  std::vector<Eigen::Vector3d> points;
+  std::vector<Eigen::VectorXd> qs;
+  for (const auto& c : r.chosen) points.push_back(c.position_mm), qs.push_back(c.q_nominal);
+  Eigen::VectorXd per_length;
+  int reached = 0;
+  const double ours = protocolCriterion(model, {model.defaults()}, points, o, &per_length, &reached);
+  CHECK(reached == 1);
+  const double theirs = criterionByDifferences(model, model.defaults(), qs, o);
+  CHECK(ours == doctest::Approx(theirs).epsilon(1e-5));
+  CHECK(per_length.size() == static_cast<Eigen::Index>(model.parameters.size()));
+}
+
+TEST_CASE("design: better than the thesis rig's points and than the median random set, deterministic") {
+  const ModelDescription model = builtin::byName("dh6");
+  // configs/simulate_demo.json's calibration points C1..C12 (the thesis rig).
+  const std::vector<Eigen::Vector3d> rig = {{600, 600, 600},  {100, 900, 800},  {600, 1000, 400}, {-100, 800, 500},
+                                            {900, 700, 1100}, {800, 1000, 1100}, {300, 1000, 500}, {300, 900, 1100},
+                                            {500, 500, 900},  {-300, 700, 700}, {750, 650, 500},  {-200, 1000, 600}};
+  DesignOptions o;
+  o.bodies = 4;
+  o.candidates = 200;
+  o.random_sets = 20;
+  const DesignResult r = designProtocol(model, o, rig);
+  REQUIRE(r.chosen.size() == 12);
+  REQUIRE(r.random_criteria_mm.size() == 20);
+  CHECK(r.baseline_bodies >= 1);
+  MESSAGE("designed ", r.criterion_mm, " mm, thesis rig ", r.baseline_criterion_mm, " mm, random median ",
+          r.random_criteria_mm[10], " mm");
+  CHECK(r.criterion_mm < r.baseline_criterion_mm / 2);
+  CHECK(r.criterion_mm < r.random_criteria_mm.front());
+  CHECK(r.random_criteria_mm.front() <= r.random_criteria_mm.back());
+  for (const auto& c : r.chosen) CHECK(c.position_mm.z() >= o.min_height_mm);
+  // The same seed gives the same points.
+  const DesignResult again = designProtocol(model, o, rig);
+  REQUIRE(again.chosen.size() == r.chosen.size());
+  for (std::size_t k = 0; k < r.chosen.size(); ++k) CHECK(again.chosen[k].position_mm == r.chosen[k].position_mm);
+  CHECK_THROWS_WITH(designProtocol(model, DesignOptions{0}, rig), "design: --touches: expected at least 1, got 0");
+}
