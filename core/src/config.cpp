@@ -322,7 +322,7 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
     if (r.object(sj, sp,
                  {"zero_posture", "gyro_scales", "gyro_biases", "gyro_tilts", "scale_prior_sigma",
                   "zero_prior_sigma_rad", "bias_prior_sigma", "tilt_prior_sigma_rad", "zero_returns",
-                  "zero_return_sigma_rad", "max_iterations", "tolerance", "observability_threshold"})) {
+                  "zero_return_sigma_rad", "rate_noise", "max_iterations", "tolerance", "observability_threshold"})) {
       SensorCalibration& c = o.sensor;
       c.enabled = true;
       c.zero_posture = r.integers(sj, sp, "zero_posture");
@@ -335,6 +335,7 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
       c.tilt_prior_sigma_rad = r.number(sj, sp, "tilt_prior_sigma_rad", c.tilt_prior_sigma_rad);
       c.zero_returns = r.boolean(sj, sp, "zero_returns", c.zero_returns);
       c.zero_return_sigma_rad = r.number(sj, sp, "zero_return_sigma_rad", c.zero_return_sigma_rad);
+      c.rate_noise = r.boolean(sj, sp, "rate_noise", c.rate_noise);
       c.max_iterations = static_cast<int>(r.integer(sj, sp, "max_iterations", c.max_iterations, 1, kMaxCount));
       c.tolerance = r.number(sj, sp, "tolerance", c.tolerance);
       c.observability_threshold = r.number(sj, sp, "observability_threshold", c.observability_threshold);

@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <set>
 
 #include "kincal/anthropometry.hpp"
@@ -619,6 +620,29 @@ Estimate calibrateSensors(const ModelDescription& model, Chain chain, std::vecto
     for (std::size_t i = 0; i < touch_count; ++i) {
       used[i].q = res.window_q[i];
       used[i].q_spread = res.window_spread[i];
+    }
+    if (c.rate_noise && gyro->rate_noise.size() == ng) {
+      // Each touch's own part of the angle noise: the white rate noise σ_g (per sample) integrated
+      // over the ΔN rows since the previous touch (in session order), mapped through the bias
+      // sensitivities dq/db_g (a constant bias over the N rows from the zero row moves the
+      // angles by dq/db_g; white noise over ΔN rows moves them like a constant bias of
+      // σ_g·√ΔN/N): var = Σ_g σ_g² ΔN/N² (dq/db_g)², added to the spread's square.
+      std::vector<std::size_t> order(touch_count);
+      for (std::size_t i = 0; i < touch_count; ++i) order[i] = i;
+      std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return used[a].first_sample < used[b].first_sample; });
+      long previous = gyro->zero_end;
+      for (std::size_t i : order) {
+        const long centre = (used[i].first_sample + used[i].last_sample) / 2;
+        const double N = std::max(1.0, static_cast<double>(std::labs(centre - gyro->zero_index)));
+        const double dN = std::max(1.0, static_cast<double>(std::labs(centre - previous)));
+        Eigen::VectorXd var = Eigen::VectorXd::Zero(dof);
+        for (int g = 0; g < ng; ++g) {
+          const Eigen::VectorXd col = res.window_dq_dp[i].col(dof + ng + g);
+          var += (gyro->rate_noise[g] * gyro->rate_noise[g] * dN / (N * N)) * col.cwiseAbs2();
+        }
+        used[i].q_spread = (used[i].q_spread.cwiseAbs2() + var).cwiseSqrt();
+        previous = used[i].last_sample;
+      }
     }
     auto block = [&](const std::vector<int>& columns) {
       const auto n = static_cast<Eigen::Index>(columns.size());

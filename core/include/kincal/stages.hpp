@@ -132,6 +132,11 @@ struct SensorCalibration {
   bool zero_returns = true;
   /// The subject's repeatability of the zero posture at a return (rad per joint).
   double zero_return_sigma_rad = 0.01;
+  /// Each touch's angle σ also carries the white rate noise integrated since the previous touch
+  /// (the stream's measured per-sample rate noise through the bias sensitivities): the part of
+  /// the angle error that is the touch's own. What accumulated before is shared with the later
+  /// touches; the zero posture and the gains absorb much of it.
+  bool rate_noise = true;
   /// Re-integrations before giving up (each solves the linearised problem to convergence).
   int max_iterations = 12;
   /// The change of every sensor parameter that counts as converged.

@@ -68,7 +68,8 @@ ojson calibrateJson(const CalibrateOptions& o) {
                    {"gyro_tilts", c.gyro_tilts}, {"scale_prior_sigma", c.scale_prior_sigma},
                    {"zero_prior_sigma_rad", c.zero_prior_sigma_rad}, {"bias_prior_sigma", c.bias_prior_sigma},
                    {"tilt_prior_sigma_rad", c.tilt_prior_sigma_rad}, {"zero_returns", c.zero_returns},
-                   {"zero_return_sigma_rad", c.zero_return_sigma_rad}, {"max_iterations", c.max_iterations},
+                   {"zero_return_sigma_rad", c.zero_return_sigma_rad}, {"rate_noise", c.rate_noise},
+                   {"max_iterations", c.max_iterations},
                    {"tolerance", c.tolerance}, {"observability_threshold", c.observability_threshold}};
   }
   return j;
