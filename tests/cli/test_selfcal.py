@@ -28,6 +28,9 @@ subjects = {
               "timing": {"pre_motion_s": 3.0}},
     # ideal gyros, but 3 s of motion before the zero window: nothing to calibrate
     "premotion": {"timing": {"pre_motion_s": 3.0}},
+    # gains and zero posture as above, and white rate noise of 0.05 deg/s/sqrt(Hz) (the analog profile's)
+    "noisy": {"sensor_errors": {"scale_factor": 0.03, "scale_distribution": "gaussian", "mount_offset_rad": 0.035,
+                                "mount_offset_distribution": "uniform", "noise_dps_per_sqrt_hz": 0.05}},
 }
 sim["subjects"] = []
 for i, (sid, extra) in enumerate(subjects.items()):
@@ -112,6 +115,30 @@ if out:
           f"self-calibrated: the swing is read with the calibrated gyros: speed {tr['impact_speed_mps']} vs "
           f"{tr['truth_impact_speed_mps']}")
     check("sensors self-calibrated" in so, f"summary: {so}")
+
+# Each touch's own rate noise in its angle sigma (calibrate.sensor.rate_noise): with white rate
+# noise and a tiny angle floor, leaving it out makes the sigma too small (chi2 far above its
+# degrees of freedom, errors of many sigma); with it the chi2 and the errors fit the sigma.
+noisy = json.loads(json.dumps(selfcal))
+noisy["calibrate"]["noise"] = {"angle_sigma_floor_rad": 1e-5, "position_sigma_mm": 0.01}
+quiet = json.loads(json.dumps(noisy))
+quiet["calibrate"]["sensor"]["rate_noise"] = False
+fits = {}
+for name, cfg in (("with", noisy), ("without", quiet)):
+    out, so = run_config(cfg, "noisy", "noisy_" + name)
+    if out:
+        e, _, _ = errors(out)
+        with h5py.File(out, "r") as f:
+            a = f["calibrate"].attrs
+            dof = int(a["equations"]) - int(a["unknowns"])
+            fits[name] = (float(a["chi2"]) / dof, max(abs(e[n][0]) / e[n][1] for n in LENGTHS),
+                          np.mean([e[n][1] for n in LENGTHS]))
+if len(fits) == 2:
+    print(f"rate noise in the touch sigma: chi2/dof {fits['with'][0]:.2f} with, {fits['without'][0]:.2f} without; "
+          f"largest length error {fits['with'][1]:.2f} sigma with, {fits['without'][1]:.2f} without")
+    check(fits["without"][0] > 3.0 * fits["with"][0], f"chi2/dof without the rate noise {fits}")
+    check(fits["with"][0] < 3.0 and fits["with"][1] < 3.5, f"with the rate noise the sigma fit the errors {fits}")
+    check(fits["with"][2] > fits["without"][2], f"length sigma with > without {fits}")
 
 # A config that asks for self-calibration from a sensor without a gyro stream is refused.
 bad = json.loads(json.dumps(selfcal))
