@@ -178,7 +178,6 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
   if (o.touches < 1) throw InputError(format("design: --touches: expected at least 1, got %d", o.touches));
   if (o.bodies < 1) throw InputError(format("design: --bodies: expected at least 1, got %d", o.bodies));
   const int nl = static_cast<int>(model.parameters.size()), dof = model.dof();
-  const int P = nl + 2 * dof;
   DesignResult out;
   for (const auto& p : model.parameters) out.length_names.push_back(p.name);
   const std::vector<Eigen::VectorXd> population = designPopulation(model, o);
@@ -348,7 +347,6 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
     out.baseline_criterion_mm =
         protocolCriterion(model, population, baseline, o, &out.baseline_length_sigma_mm, &out.baseline_bodies);
   }
-  (void)P;
   return out;
 }
 
