@@ -35,7 +35,7 @@ namespace kincal {
 struct DesignOptions {
   int touches = 12;               ///< K: calibration touches to choose
   int candidates = 600;           ///< random candidate postures tried (before the reach filter)
-  int bodies = 30;                ///< population size
+  int bodies = 60;                ///< population size
   std::uint64_t seed = 2026;      ///< candidates, bodies and random sets come from it
   double scale_min = 0.9, scale_max = 1.1;  ///< body scale f ~ U(min, max) of the model's defaults
   double length_sigma = 0.03;     ///< per length × (1 + σ z)
@@ -47,8 +47,8 @@ struct DesignOptions {
   int random_sets = 50;           ///< random K-subsets of the candidates, for the comparison
   double min_height_mm = 300.0;   ///< candidate points below this (z) are left out
   /// Candidates whose posture (any body) or whose move from the start posture (the nominal body)
-  /// has a mount model worse conditioned than this are left out: 10× gyro_adc's `min_rcond` (with 0.05, 25–40 % of the simulated sessions crossed near-singular postures).
-  double min_rcond = 0.2;
+  /// has a mount model worse conditioned than this are left out: 12.5× gyro_adc's `min_rcond` (with 0.05, 25–40 % of the simulated sessions crossed near-singular postures).
+  double min_rcond = 0.25;
 };
 
 /// One designed (or compared) point, with the nominal body's posture there.

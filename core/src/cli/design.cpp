@@ -69,12 +69,12 @@ int designCommand(const Args& args) {
       "simulate config: /touches or /defaults/touches; wrist-at-home touches are identify's, the others calibrate's)")(
       "output,o", po::value<std::string>(), "the protocol file to write (JSON)")(
       "candidates", po::value<int>()->default_value(600), "random candidate postures")(
-      "bodies", po::value<int>()->default_value(30), "bodies in the population (the model's defaults x U(0.9, 1.1) x (1 + 0.03 z))")(
+      "bodies", po::value<int>()->default_value(60), "bodies in the population (the model's defaults x U(0.9, 1.1) x (1 + 0.03 z))")(
       "seed", po::value<unsigned long long>()->default_value(2026), "seed of the candidates, bodies and random sets")(
       "angle-sigma", po::value<double>()->default_value(0.002), "sigma_q per joint, rad")(
       "position-sigma", po::value<double>()->default_value(1.34), "sigma_p per axis, mm (a 3 mm touch ball: 3/sqrt 5)")(
       "random-sets", po::value<int>()->default_value(50), "random K-subsets of the candidates to compare with")(
-      "min-rcond", po::value<double>()->default_value(0.2),
+      "min-rcond", po::value<double>()->default_value(0.25),
       "leave out postures and moves where the mount model's reciprocal condition is below this")(
       "force", "overwrite an existing protocol file")("json", "print one JSON object instead of the table");
   bool help = false;
