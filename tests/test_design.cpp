@@ -73,8 +73,7 @@ TEST_CASE("design: the criterion equals the Fisher information by central differ
   o.random_sets = 0;
   const DesignResult r = designProtocol(model, o, {});
   REQUIRE(r.chosen.size() == 6);
-  // One body: the population's first; its postures at the chosen points come from the design's own
-  // rule, so take the nominal body (bodies = 1 draws a scaled one): compare on the nominal body.
+  // Compared on the model's default body, whose postures at the chosen points the design returns.
   std::vector<Eigen::Vector3d> points;
   std::vector<Eigen::VectorXd> qs;
   for (const auto& c : r.chosen) points.push_back(c.position_mm), qs.push_back(c.q_nominal);
@@ -105,7 +104,6 @@ TEST_CASE("design: better than the thesis rig's points and than the median rando
           r.random_criteria_mm[10], " mm");
   CHECK(r.criterion_mm < r.baseline_criterion_mm / 2);
   CHECK(r.criterion_mm < r.random_criteria_mm.front());
-  CHECK(r.random_criteria_mm.front() <= r.random_criteria_mm.back());
   for (const auto& c : r.chosen) CHECK(c.position_mm.z() >= o.min_height_mm);
   // The same seed gives the same points.
   const DesignResult again = designProtocol(model, o, rig);

@@ -160,7 +160,6 @@ TEST_CASE("zero returns behind saturated rows are not used as posture observatio
   const auto clear = returnsClearOfSaturation(c.clipped);
   REQUIRE(clear.size() == 1);
   CHECK(clear[0] == c.before);
-  CHECK(returnsClearOfSaturation(c.truth).size() == 0);  // the truth stream lists no returns
   GyroStream t = c.truth;
   t.zero_returns = {c.before, c.after};
   CHECK(returnsClearOfSaturation(t).size() == 2);

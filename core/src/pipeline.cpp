@@ -92,8 +92,8 @@ void addRepairToImpactError(RunResult& run, const Chain& chain, const Chain& hom
   const PostureIntegrator integrator(home, run.model.gyros, "trajectory (saturation repair)");
   IntegrationRequest request;
   request.sensitivities = false;
+  Recording rec = run.recording;  // one copy; each case below sets its swings' angles
   auto figuresWith = [&](const Eigen::VectorXd& A, RepairShape shape) {
-    Recording rec = run.recording;
     const GyroStream g = repairedStream(clipped, repair.stretches, A, shape);
     const IntegrationResult res = integrator.integrate(g, p, request);
     for (Swing& sw : rec.swings) {

@@ -196,8 +196,8 @@ SaturationRepair repairSaturation(const Chain& home, const std::vector<GyroMount
   request.windows.emplace_back(out.return_rows.first - r0, out.return_rows.second - r0);
 
   const auto K = static_cast<Eigen::Index>(out.stretches.size());
-  // The prior on each amplitude: twice its gyro's limit (1 rad/s without one), about what the
-  // excess of a fast swing reaches; it decides only what the return cannot.
+  // The prior on each amplitude: half its gyro's limit (1 rad/s without one), around the Hermite
+  // curve the neighbours predict; it decides only what the return cannot.
   Eigen::VectorXd prior_sigma(K);
   for (Eigen::Index k = 0; k < K; ++k) {
     const int g = out.stretches[static_cast<std::size_t>(k)].gyro;

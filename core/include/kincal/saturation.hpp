@@ -3,24 +3,24 @@
 /// model from what the session still knows (docs/saturation.md).
 ///
 /// A gyro at its limit says only that its true rate is beyond the limit, on the clipped side. Over a
-/// saturated stretch (rows [first, last) of one gyro, neighbours first − 1 and last unsaturated)
-/// the repaired rate is the clipped rate plus an excess on the clipped side,
-///   ω(t) = ω_clipped(t) + sign · A · β(s),  s = (t − t_{first−1}) / (t_last − t_{first−1}) ∈ (0, 1),
-/// zero at both unsaturated neighbours, with one amplitude A per stretch and a fixed shape β:
-///   - `kHermite` (the default): the excess leaves the limit with the slopes the neighbours show
-///     (cubic Hermite terms from the rate's slope over the two samples outside each edge) plus
-///     A · 16 s²(1 − s)²; negative excess (below the limit) is cut to zero;
-///   - `kSine`: A · sin(π s), symmetric; the repair takes the difference between the two shapes as
-///     its systematic part.
+/// saturated stretch (rows [first, last) of one gyro, neighbours first − 1 and last unclipped) the
+/// repaired rate is a curve through the neighbours plus one amplitude A per stretch, never below
+/// the clipped rate on its side (u = (t − t_{first−1}) / (t_last − t_{first−1}) ∈ (0, 1)):
+///   - `kHermite` (the default): the cubic Hermite curve through the neighbours' values and slopes
+///     (one-sided, second order over three unclipped samples outside each edge, else first order
+///     over two) plus sign · A · 16 u²(1 − u)²;
+///   - `kSine`: the same curve with first-order slopes plus sign · A · sin(π u); the repair takes
+///     the difference between the two shapes' figures as its systematic part.
 /// The amplitudes are what brings the body back to the zero posture at the first return to it after
 /// the stretches (session.json `zero_returns`): the mean posture integrated over that still window
 /// (the calibrated sensors, kincal/integrator.hpp) must equal the zero posture q0 up to the
 /// subject's repeatability σ_r per joint. Integrating from the zero row gives angles that differ
 /// from the truth by the zero posture's error at the zero row and at the return alike, so the fit
-/// does not depend on it. Gauss–Newton on r = [(q̄_return(A) − q0)/σ_r; A/σ_A] with a weak prior
-/// σ_A = 50 rad/s (so more stretches than joints stay determined, by the least excess), the
-/// Jacobian by central differences (each evaluation integrates only from the first stretch to the
-/// return). The amplitudes' covariance is (JᵀJ)⁻¹ of that whitened problem.
+/// does not depend on it. Gauss–Newton (Levenberg–Marquardt damping) on
+/// r = [(q̄_return(A) − q0)/σ_r; A/σ_A] with a prior σ_A = half the gyro's limit (1 rad/s without
+/// one), which decides only what the return cannot (more stretches than joints); the Jacobian by
+/// central differences (each evaluation integrates only from the first stretch to the return). The
+/// amplitudes' covariance is (JᵀJ)⁻¹ of that whitened problem.
 #pragma once
 
 #include <Eigen/Core>

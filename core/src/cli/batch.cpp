@@ -32,8 +32,6 @@ using nlohmann::json;
 
 namespace kincal::cli {
 
-json loadRunConfig(const std::string& path, const std::vector<std::string>& sets);
-
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <boost/program_options.hpp>
+#include <nlohmann/json.hpp>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -32,6 +33,9 @@ boost::program_options::variables_map parseArgs(const Args& args,
 void printCommandHelp(std::ostream& out, const std::string& usage, const std::string& what,
                       const std::string& example, const std::string& exit_codes,
                       const boost::program_options::options_description& desc);
+
+/// The run config at `path` with the `--set /ptr=VALUE` edits applied (core/src/cli/run.cpp).
+nlohmann::json loadRunConfig(const std::string& path, const std::vector<std::string>& sets);
 
 int pluginsCommand(const Args& args);
 int fkCommand(const Args& args);

@@ -14,8 +14,6 @@ using ojson = nlohmann::ordered_json;
 
 namespace kincal::cli {
 
-nlohmann::json loadRunConfig(const std::string& path, const std::vector<std::string>& sets);
-
 namespace {
 
 const char* lossName(LossKind k) { return k == LossKind::kHuber ? "huber" : k == LossKind::kCauchy ? "cauchy" : "none"; }

@@ -16,8 +16,6 @@ using nlohmann::json;
 
 namespace kincal::cli {
 
-json loadRunConfig(const std::string& path, const std::vector<std::string>& sets);
-
 namespace {
 
 /// A word for bash: in single quotes, a single quote as '\''.
