@@ -132,7 +132,19 @@ TEST_CASE("bias random walk: re-estimating at every still window beats the zero 
   const ModelDescription model = builtin::dh6();
   const std::string path = test::simulateToFolder(model, only({{"bias_walk_dps_per_sqrt_s", 0.05}}), "walk");
   const Errors zero = compare(test::readGyro(model, path, {{"bias", "zero_window"}}));
-  const Errors still = compare(test::readGyro(model, path));
+  const Recording read = test::readGyro(model, path);
+  const Errors still = compare(read);
+  // The walk the stream reports, from how its still windows' means wander: the walk that made it.
+  REQUIRE(read.gyro.has_value());
+  REQUIRE(read.gyro->bias_walk.size() == static_cast<Eigen::Index>(model.gyros.size()));
+  CHECK(read.gyro->bias_interpolated);
+  CHECK(read.gyro->bias_windows.size() >= 8);
+  // Each gyro's figure rests on a handful of differences (q within ±50 % at 1σ for 8 of them);
+  // pooled over the six gyros (48 differences, ±20 % in q, ±10 % in the walk) within 2σ.
+  const double pooled = std::sqrt(read.gyro->bias_walk.squaredNorm() / static_cast<double>(read.gyro->bias_walk.size()));
+  MESSAGE("walk per gyro " << read.gyro->bias_walk.transpose() / (builtin::kPi / 180) << " deg/s/sqrt(s), pooled "
+                           << pooled / (builtin::kPi / 180) << ", from " << read.gyro->bias_windows.size() << " windows");
+  CHECK(pooled / (builtin::kPi / 180) == doctest::Approx(0.05).epsilon(0.2).scale(0.0));
   MESSAGE("bias walk 0.05 deg/s/sqrt(s): touch max " << zero.touch_max << " rad (zero window) vs " << still.touch_max
                                                       << " rad (every still window)");
   CHECK(zero.touch_max > 0.05);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "kincal/angle_noise.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
 #include "kincal/integrator.hpp"
@@ -248,25 +249,23 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
     addSource(name, G * Cb * G.transpose(), g.dot(Cb * g));
   }
 
-  // The swing's angle noise through the bias sensitivities.
+  // The swing's angle noise through the bias sensitivities: each gyro's white noise, the noise of
+  // the still windows' means its bias was taken from and its bias walk, integrated from the zero
+  // row to impact (kincal/angle_noise.hpp), as the constant bias that errs as much. With the
+  // biases estimated, their constant part is in the covariance: the white noise and the walk remain.
   if (sensors && gyro->rate_noise.size() == ng && ng > 0) {
-    // Rows integrated from the zero row to impact (N), the zero window's rows (n0) and how many of
-    // them the integration crosses (k): the angle error Σ_R (n_i − b̂) with b̂ the window's mean of
-    // the same noise has the variance σ²·(N − 2kN/n0 + N²/n0) per gyro, that of a constant bias
-    // of variance σ²·(1/N − 2k/(n0·N) + 1/n0); with the biases estimated, σ²/N (the white noise).
-    const long impact_row = first_sample + w.lo + a + (w.u > 0.5 ? 1 : 0);
-    const long N = std::max<long>(1, std::labs(impact_row - gyro->zero_index));
-    const long n0 = std::max<long>(1, gyro->zero_end - gyro->zero_index);
-    const long k = impact_row >= gyro->zero_index ? std::min(N, n0) : 0;
+    const long impact_row = std::min<long>(first_sample + w.lo + a + (w.u > 0.5 ? 1 : 0),
+                                           static_cast<long>(gyro->t_s.size()) - 1);
     bool biases_estimated = false;
     for (const auto& s : source) biases_estimated = biases_estimated || s == "gyro biases";
     Eigen::Matrix3d noise = Eigen::Matrix3d::Zero();
     double v_noise = 0.0;
+    bool walk_known = false;
     for (int g = 0; g < ng; ++g) {
-      const double sigma = gyro->rate_noise[g];
-      if (!(sigma > 0)) continue;
-      const double dn = static_cast<double>(N), dn0 = static_cast<double>(n0), dk = static_cast<double>(k);
-      const double var = sigma * sigma * (biases_estimated ? 1.0 / dn : 1.0 / dn - 2.0 * dk / (dn0 * dn) + 1.0 / dn0);
+      const AngleNoise an = angleNoise(*gyro, g, impact_row);
+      walk_known = walk_known || (g < gyro->bias_walk.size() && gyro->bias_walk[g] > 0);
+      const double var = biases_estimated ? an.white + an.walk : an.total();
+      if (!(var > 0)) continue;
       Eigen::Vector3d dx;
       double dv = 0.0;
       alongAngles(angleColumn(dof + ng + g), dx, dv);
@@ -276,7 +275,7 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
     addSource("angle noise", noise, v_noise);
     total += noise;
     speed_var += v_noise;
-    out.notes.push_back("bias walk is not in the gyro stream's error model and is not counted");
+    if (!walk_known) out.notes.push_back("the gyro stream gives no bias walk: the angle noise counts white noise and the bias windows only");
   } else if (!sensors) {
     out.notes.push_back("the swing was not read from a gyro stream: its angle noise is not counted");
   }

@@ -577,6 +577,48 @@ std::vector<int> sensorFree(const ModelDescription& model, const SensorCalibrati
   return {out.begin(), out.end()};
 }
 
+}  // namespace
+
+void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro, const std::vector<Eigen::MatrixXd>& window_dq_dp,
+                       int dof, int gyros) {
+  std::vector<std::size_t> order(touches.size());
+  for (std::size_t i = 0; i < touches.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return touches[a].first_sample < touches[b].first_sample; });
+  long previous = gyro.zero_end;
+  for (std::size_t i : order) {
+    const long centre = (touches[i].first_sample + touches[i].last_sample) / 2;
+    const double N = std::max(1.0, static_cast<double>(std::labs(centre - gyro.zero_index)));
+    const double dN = std::max(1.0, static_cast<double>(std::labs(centre - previous)));
+    Eigen::VectorXd var = Eigen::VectorXd::Zero(dof);
+    for (int g = 0; g < gyros; ++g) {
+      const Eigen::VectorXd col = window_dq_dp[i].col(dof + gyros + g);
+      var += (gyro.rate_noise[g] * gyro.rate_noise[g] * dN / (N * N)) * col.cwiseAbs2();
+    }
+    touches[i].q_spread = (touches[i].q_spread.cwiseAbs2() + var).cwiseSqrt();
+    previous = touches[i].last_sample;
+  }
+}
+
+std::vector<PostureObservation> zeroReturnObservations(const IntegrationResult& res, std::size_t first_window,
+                                                       const std::vector<int>& columns, const Eigen::VectorXd& target,
+                                                       double sigma_rad) {
+  std::vector<PostureObservation> out;
+  const auto n = static_cast<Eigen::Index>(columns.size());
+  for (std::size_t r = first_window; r < res.window_q.size(); ++r) {
+    PostureObservation o;
+    o.id = format("zero return %zu", r - first_window + 1);
+    o.q = res.window_q[r];
+    o.sensitivity.resize(o.q.size(), n);
+    for (Eigen::Index j = 0; j < n; ++j) o.sensitivity.col(j) = res.window_dq_dp[r].col(columns[static_cast<std::size_t>(j)]);
+    o.target = target;
+    o.sigma_rad = sigma_rad;
+    out.push_back(std::move(o));
+  }
+  return out;
+}
+
+namespace {
+
 /// calibrate with the gyros' own parameters: integrate, solve the problem linearised in the sensor
 /// parameters, re-integrate at the solution, until the sensor parameters stop moving.
 Estimate calibrateSensors(const ModelDescription& model, Chain chain, std::vector<Touch> used, ProblemSpec spec,
@@ -621,43 +663,11 @@ Estimate calibrateSensors(const ModelDescription& model, Chain chain, std::vecto
       used[i].q = res.window_q[i];
       used[i].q_spread = res.window_spread[i];
     }
-    if (c.rate_noise && gyro->rate_noise.size() == ng) {
-      // Each touch's own part of the angle noise: the white rate noise σ_g (per sample) integrated
-      // over the ΔN rows since the previous touch (in session order), mapped through the bias
-      // sensitivities dq/db_g (a constant bias over the N rows from the zero row moves the
-      // angles by dq/db_g; white noise over ΔN rows moves them like a constant bias of
-      // σ_g·√ΔN/N): var = Σ_g σ_g² ΔN/N² (dq/db_g)², added to the spread's square.
-      std::vector<std::size_t> order(touch_count);
-      for (std::size_t i = 0; i < touch_count; ++i) order[i] = i;
-      std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return used[a].first_sample < used[b].first_sample; });
-      long previous = gyro->zero_end;
-      for (std::size_t i : order) {
-        const long centre = (used[i].first_sample + used[i].last_sample) / 2;
-        const double N = std::max(1.0, static_cast<double>(std::labs(centre - gyro->zero_index)));
-        const double dN = std::max(1.0, static_cast<double>(std::labs(centre - previous)));
-        Eigen::VectorXd var = Eigen::VectorXd::Zero(dof);
-        for (int g = 0; g < ng; ++g) {
-          const Eigen::VectorXd col = res.window_dq_dp[i].col(dof + ng + g);
-          var += (gyro->rate_noise[g] * gyro->rate_noise[g] * dN / (N * N)) * col.cwiseAbs2();
-        }
-        used[i].q_spread = (used[i].q_spread.cwiseAbs2() + var).cwiseSqrt();
-        previous = used[i].last_sample;
-      }
-    }
+    if (c.rate_noise && gyro->rate_noise.size() == ng) addTouchRateNoise(used, *gyro, res.window_dq_dp, dof, ng);
     auto block = [&](const std::vector<int>& columns) {
-      const auto n = static_cast<Eigen::Index>(columns.size());
       SensorBlock sb = sensorBlock(c, all_names, s, columns, dof, ng, res.window_dq_dp, touch_count);
-      std::vector<PostureObservation> returns;
-      for (std::size_t r = touch_count; r < request.windows.size(); ++r) {
-        PostureObservation o;
-        o.id = format("zero return %zu", r - touch_count + 1);
-        o.q = res.window_q[r];
-        o.sensitivity.resize(dof, n);
-        for (Eigen::Index j = 0; j < n; ++j) o.sensitivity.col(j) = res.window_dq_dp[r].col(columns[static_cast<std::size_t>(j)]);
-        o.target = s.head(dof);
-        o.sigma_rad = c.zero_return_sigma_rad;
-        returns.push_back(std::move(o));
-      }
+      std::vector<PostureObservation> returns =
+          zeroReturnObservations(res, touch_count, columns, s.head(dof), c.zero_return_sigma_rad);
       spec.sensor = std::move(sb);
       spec.zero_returns = std::move(returns);
     };

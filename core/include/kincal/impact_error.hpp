@@ -10,13 +10,10 @@
 /// samples around impact move with the sensor parameters through the integrator's exact
 /// sensitivities dq/dp (kincal/integrator.hpp) — the session is integrated once. Then
 /// Σ_F = G C Gᵀ + Σ_noise with C the estimate's covariance. The angle noise of the swing: each
-/// gyro's white rate noise σ_g (per sample, measured over the zero window) integrated over the N rows
-/// from the zero row to impact, less the zero window's bias estimate (the mean of the same noise over
-/// its n₀ rows, k of them among the N), errs like a constant bias of variance
-/// σ_g²·(1/N − 2k/(n₀N) + 1/n₀) (σ_g²/N when the biases are estimated), and reaches the club head
-/// through the integrator's bias sensitivities (exact for a constant bias; white noise at different
-/// times passes through the mount model of its own time).
-/// Bias walk is not in the stream's error model and is not counted.
+/// gyro's white rate noise, the noise of the still windows' means its bias was taken from and its
+/// bias walk, integrated from the zero row to impact (kincal/angle_noise.hpp), as the constant bias
+/// that errs as much, reaching the club head through the integrator's bias sensitivities (exact for
+/// a constant bias; noise at different times passes through the mount model of its own time).
 /// A first-order (linear) propagation: right while the errors are small against the curvature of
 /// the path (mm against the metre-radius arc of the club head).
 #pragma once

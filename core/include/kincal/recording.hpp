@@ -50,6 +50,14 @@ struct Swing {
 /// knows without the body's lengths (calibrated units, bias from the still windows, saturation).
 /// The core's PostureIntegrator turns them into joint angles for given sensor parameters, so that
 /// calibrate can estimate the sensors' own errors and the swing is read with the calibrated ones.
+/// A still window a gyro stream's bias was taken from: its rows [first, last) and the time its
+/// mean stands for (the window's centre).
+struct BiasWindow {
+  long first = 0;
+  long last = 0;
+  double centre_s = 0.0;
+};
+
 struct GyroStream {
   Eigen::VectorXd t_s;        ///< sample times, s (N, increasing)
   Eigen::MatrixXd omega;      ///< bias-corrected rate of each gyro about its mount's axis, rad/s (N × gyros)
@@ -62,6 +70,15 @@ struct GyroStream {
   /// Per gyro: the white-noise 1σ of one sample's rate, rad/s, measured over the zero window
   /// (empty when unknown).
   Eigen::VectorXd rate_noise;
+  /// The still windows the bias was estimated in, in time order (empty when the sensor does not
+  /// say: then the zero window alone is assumed). With `bias_interpolated` the bias subtracted is
+  /// linear in time between the windows' centres and constant before the first and after the last;
+  /// otherwise the first window's mean holds throughout.
+  std::vector<BiasWindow> bias_windows;
+  bool bias_interpolated = false;
+  /// Per gyro: the bias random walk, rad/s/√s, measured from how the window means wander beyond
+  /// their own noise (empty or 0 when unknown).
+  Eigen::VectorXd bias_walk;
   /// Per gyro: the full-scale rate, rad/s (0 = none known).
   Eigen::VectorXd limit;
   /// Returns to the zero posture between touches, as row ranges [first, last) (still windows in

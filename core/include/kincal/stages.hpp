@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "kincal/estimate.hpp"
+#include "kincal/integrator.hpp"
 #include "kincal/model.hpp"
 #include "kincal/problem.hpp"
 #include "kincal/recording.hpp"
@@ -174,6 +175,24 @@ struct CalibrateOptions {
 KINCAL_API SensorBlock sensorBlock(const SensorCalibration& c, const std::vector<std::string>& names,
                                    const Eigen::VectorXd& s, const std::vector<int>& columns, int dof, int gyros,
                                    const std::vector<Eigen::MatrixXd>& window_dq_dp, std::size_t touches);
+
+/// Adds each touch's own part of the angle noise to its spread (`Touch::q_spread`, in quadrature):
+/// the white rate noise σ_g of every gyro (per sample, `gyro.rate_noise`) integrated over the ΔN
+/// rows since the previous touch (in session order; from the zero window for the first), mapped
+/// through the bias sensitivities dq/db_g of the touch's window (columns dof + gyros + g of
+/// `window_dq_dp[i]`): a constant bias over the N rows from the zero row moves the angles by
+/// dq/db_g, white noise over ΔN rows moves them like a constant bias of σ_g·√ΔN/N, so
+/// var = Σ_g σ_g² ΔN/N² (dq/db_g)².
+KINCAL_API void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro,
+                                  const std::vector<Eigen::MatrixXd>& window_dq_dp, int dof, int gyros);
+
+/// The integration windows from `first_window` on (the zero returns after the touches' windows) as
+/// known-posture observations of the sensor parameters `columns` (pack order): each window's
+/// integrated posture, its sensitivities, the zero posture `target` and the repeatability
+/// `sigma_rad` per joint.
+KINCAL_API std::vector<PostureObservation> zeroReturnObservations(const IntegrationResult& res, std::size_t first_window,
+                                                                  const std::vector<int>& columns,
+                                                                  const Eigen::VectorXd& target, double sigma_rad);
 
 /// The start values of every body parameter of `model` (mm). Throws ConfigError on unknown names.
 KINCAL_API Eigen::VectorXd initialValues(const ModelDescription& model, const InitialGuess& guess);

@@ -36,6 +36,7 @@
 #include "kincal/problem.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
+#include "kincal/saturation.hpp"
 #include "kincal/sensor_plugin.hpp"
 #include "kincal/session.hpp"
 #include "kincal/sha256.hpp"
@@ -731,7 +732,11 @@ Eigen::VectorXd calibrateCrlb(const RunResult& run, const Body& body) {
     }
     IntegrationRequest request;
     for (const auto& t : touches) request.windows.emplace_back(t.first_sample, t.last_sample);
-    const IntegrationResult res = integrator.integrate(*run.recording.gyro, sp, request);
+    const GyroStream& gyro = *run.recording.gyro;
+    if (o.sensor.zero_returns) {
+      for (const auto& w : returnsClearOfSaturation(gyro)) request.windows.push_back(w);  // as the pipeline
+    }
+    const IntegrationResult res = integrator.integrate(gyro, sp, request);
     const std::vector<std::string> all = integrator.parameterNames();
     const Eigen::VectorXd packed = sp.pack();
     std::vector<int> columns;
@@ -744,7 +749,11 @@ Eigen::VectorXd calibrateCrlb(const RunResult& run, const Body& body) {
       touches[i].q = truth.touch_q.at(touches[i].id);
       touches[i].q_spread = res.window_spread[i];
     }
+    // The same noise model and observations as calibrate: each touch's own rate noise, the
+    // returns to the zero posture.
+    if (o.sensor.rate_noise && gyro.rate_noise.size() == ng) addTouchRateNoise(touches, gyro, res.window_dq_dp, dof, ng);
     spec.sensor = sensorBlock(o.sensor, all, packed, columns, dof, ng, res.window_dq_dp, touches.size());
+    spec.zero_returns = zeroReturnObservations(res, touches.size(), columns, packed.head(dof), o.sensor.zero_return_sigma_rad);
   }
   const TouchProblem problem(chain, std::move(touches), spec, "study: Cramér–Rao bound");
   if (!problem.noiseModelKnown()) return out;

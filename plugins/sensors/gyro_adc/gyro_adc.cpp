@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "../common/sensor_common.hpp"
+#include "kincal/angle_noise.hpp"
 #include "kincal/chain.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
@@ -359,10 +360,13 @@ class GyroAdc final : public SensorPlugin {
 
     // --- bias at every sample
     Eigen::MatrixXd bias(n, static_cast<Eigen::Index>(ng));
+    std::vector<BiasWindow> bias_windows;  // what the bias was taken from (for the angle-noise model)
+    Eigen::MatrixXd window_means;          // rad/s, one row per window
     if (opt.bias == BiasMode::kNone) {
       bias.setZero();
     } else if (opt.bias == BiasMode::kZeroWindow) {
       bias.rowwise() = bias0;
+      bias_windows.push_back({static_cast<long>(z0), static_cast<long>(z1), session.zero_posture.centre()});
     } else {
       std::vector<TimeWindow> windows = {session.zero_posture};
       for (const auto& w : touch_windows) windows.push_back(w);
@@ -383,7 +387,10 @@ class GyroAdc final : public SensorPlugin {
         if (!clean) continue;  // a saturated or moving window says nothing about the bias
         centres.push_back(w.centre());
         values.push_back(rate_dps.middleRows(a, b - a).colwise().mean());
+        bias_windows.push_back({static_cast<long>(a), static_cast<long>(b), w.centre()});
       }
+      window_means.resize(static_cast<Eigen::Index>(values.size()), static_cast<Eigen::Index>(ng));
+      for (std::size_t k = 0; k < values.size(); ++k) window_means.row(static_cast<Eigen::Index>(k)) = values[k] * kRadPerDeg;
       std::size_t seg = 0;
       for (Eigen::Index i = 0; i < n; ++i) {
         if (t[i] <= centres.front()) {
@@ -417,6 +424,9 @@ class GyroAdc final : public SensorPlugin {
       stream.rate_noise[gi] = std::sqrt((w.array() - w.mean()).square().sum() / static_cast<double>(w.size()));
       stream.limit[gi] = by_gyro[g]->range_dps * kRadPerDeg;
     }
+    stream.bias_windows = std::move(bias_windows);
+    stream.bias_interpolated = opt.bias == BiasMode::kStillWindows;
+    stream.bias_walk = biasWalkFromWindows(stream.bias_windows, window_means, stream.rate_noise);
     for (std::size_t k = 0; k < session.zero_returns.size(); ++k) {
       const TimeWindow& w = session.zero_returns[k];
       const TimeWindow trimmed{w.start_s + st.margin_s, w.end_s - st.margin_s};

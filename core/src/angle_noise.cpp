@@ -1,0 +1,107 @@
+// A gyro's integrated angle noise under its bias model (white noise, window means, bias walk).
+#include "kincal/angle_noise.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+namespace kincal {
+
+AngleNoise angleNoise(const GyroStream& stream, int g, long row) {
+  const long n = static_cast<long>(stream.t_s.size());
+  if (row < 0 || row >= n || stream.zero_index < 0 || stream.zero_index >= n) {
+    throw std::out_of_range("angleNoise: row outside the stream");
+  }
+  AngleNoise out;
+  const long r0 = stream.zero_index;
+  const long lo = std::min(r0, row), hi = std::max(r0, row);  // the integral's rows [lo, hi)
+  const long N = hi - lo;
+  if (N == 0) return out;
+  const double span = std::abs(stream.t_s[hi] - stream.t_s[lo]);
+  if (!(span > 0)) return out;
+  const double dt = span / static_cast<double>(N);
+  const double sigma = g < stream.rate_noise.size() ? stream.rate_noise[g] : 0.0;
+  const double q = g < stream.bias_walk.size() ? stream.bias_walk[g] * stream.bias_walk[g] : 0.0;
+  const double to_bias = 1.0 / (span * span);
+
+  std::vector<BiasWindow> windows = stream.bias_windows;
+  bool interpolated = stream.bias_interpolated;
+  if (windows.empty()) {
+    const long z1 = std::min(std::max(stream.zero_end, r0 + 1), n);
+    windows.push_back({r0, z1, 0.5 * (stream.t_s[r0] + stream.t_s[z1 - 1])});
+    interpolated = false;
+  }
+  if (!interpolated) windows.resize(1);
+  const std::size_t K = windows.size();
+  std::vector<double> size(K);
+  for (std::size_t k = 0; k < K; ++k) {
+    windows[k].first = std::clamp(windows[k].first, 0L, n);
+    windows[k].last = std::clamp(windows[k].last, windows[k].first, n);
+    size[k] = static_cast<double>(std::max(1L, windows[k].last - windows[k].first));
+  }
+
+  // How much of the integral each window's mean is subtracted over: W_k = Σ over [lo, hi) of h_k.
+  std::vector<double> W(K, 0.0);
+  std::size_t seg = 0;
+  for (long j = lo; j < hi; ++j) {
+    const double t = stream.t_s[j];
+    if (K == 1 || t <= windows.front().centre_s) {
+      W.front() += 1.0;
+    } else if (t >= windows.back().centre_s) {
+      W.back() += 1.0;
+    } else {
+      while (seg + 2 < K && windows[seg + 1].centre_s < t) ++seg;
+      const double f = (t - windows[seg].centre_s) / (windows[seg + 1].centre_s - windows[seg].centre_s);
+      W[seg] += 1.0 - f;
+      W[seg + 1] += f;
+    }
+  }
+
+  // The angle error is linear in every sample's noise n_i and every walk step ξ_l:
+  //   Σ_i n_i·Δt·([i in the integral] − Σ_{k ∋ i} W_k/n_k)
+  //   Σ_l ξ_l·Δt·(#{j ≥ l in the integral} − Σ_k W_k·#{i ≥ l in window k}/n_k)
+  // (a step moves the bias of every later row): the variances are the sums of the squared weights.
+  long end = hi;
+  for (const auto& w : windows) end = std::max(end, w.last);
+  double noise2 = 0.0, walk2 = 0.0;
+  for (long i = 0; i < end; ++i) {
+    double in_window = 0.0, later_in_windows = 0.0;
+    for (std::size_t k = 0; k < K; ++k) {
+      if (i >= windows[k].first && i < windows[k].last) in_window += W[k] / size[k];
+      later_in_windows += W[k] * static_cast<double>(std::max(0L, windows[k].last - std::max(i, windows[k].first))) / size[k];
+    }
+    const double c = (i >= lo && i < hi ? 1.0 : 0.0) - in_window;
+    noise2 += c * c;
+    if (i > 0) {
+      const double a = static_cast<double>(std::max(0L, hi - std::max(i, lo))) - later_in_windows;
+      walk2 += a * a;
+    }
+  }
+  out.white = sigma * sigma * dt * dt * static_cast<double>(N) * to_bias;
+  out.windows = sigma * sigma * dt * dt * (noise2 - static_cast<double>(N)) * to_bias;
+  out.walk = q * dt * dt * dt * walk2 * to_bias;
+  return out;
+}
+
+Eigen::VectorXd biasWalkFromWindows(const std::vector<BiasWindow>& windows, const Eigen::MatrixXd& means,
+                                    const Eigen::VectorXd& noise) {
+  const auto G = means.cols();
+  Eigen::VectorXd walk = Eigen::VectorXd::Zero(G);
+  if (windows.size() < 3 || means.rows() != static_cast<Eigen::Index>(windows.size()) || noise.size() != G) return walk;
+  for (Eigen::Index g = 0; g < G; ++g) {
+    double excess = 0.0, time = 0.0;
+    for (std::size_t k = 0; k + 1 < windows.size(); ++k) {
+      const auto i = static_cast<Eigen::Index>(k);
+      const double d = means(i + 1, g) - means(i, g);
+      const double n0 = static_cast<double>(std::max(1L, windows[k].last - windows[k].first));
+      const double n1 = static_cast<double>(std::max(1L, windows[k + 1].last - windows[k + 1].first));
+      excess += d * d - noise[g] * noise[g] * (1.0 / n0 + 1.0 / n1);
+      time += windows[k + 1].centre_s - windows[k].centre_s;
+    }
+    walk[g] = time > 0 && excess > 0 ? std::sqrt(excess / time) : 0.0;
+  }
+  return walk;
+}
+
+}  // namespace kincal
