@@ -94,7 +94,8 @@ TEST_CASE("design: better than the thesis rig's points and than the median rando
                                             {500, 500, 900},  {-300, 700, 700}, {750, 650, 500},  {-200, 1000, 600}};
   DesignOptions o;
   o.bodies = 4;
-  o.candidates = 200;
+  o.candidates = 1000;
+  o.check_bodies = 20;
   o.random_sets = 20;
   const DesignResult r = designProtocol(model, o, rig);
   REQUIRE(r.chosen.size() == 12);
@@ -110,4 +111,39 @@ TEST_CASE("design: better than the thesis rig's points and than the median rando
   REQUIRE(again.chosen.size() == r.chosen.size());
   for (std::size_t k = 0; k < r.chosen.size(); ++k) CHECK(again.chosen[k].position_mm == r.chosen[k].position_mm);
   CHECK_THROWS_WITH(designProtocol(model, DesignOptions{0}, rig), "design: --touches: expected at least 1, got 0");
+}
+
+TEST_CASE("design: bodies it never saw make every designed point on the nominal posture's branch") {
+  const ModelDescription model = builtin::byName("dh6");
+  DesignOptions o;
+  o.bodies = 4;
+  o.candidates = 1000;
+  o.random_sets = 1;
+  // Another population, drawn like the design's own (another seed): how often a body cannot make a
+  // designed point, or makes it on another branch of the inverse kinematics (some joint more than
+  // max_branch_rad from the nominal posture: through a singular posture, in the simulator).
+  DesignOptions other = o;
+  other.bodies = 200;
+  other.seed = 77;
+  const std::vector<Eigen::VectorXd> unseen = designPopulation(model, other);
+  auto offBranch = [&](const DesignResult& r) {
+    int off = 0, total = 0;
+    for (const auto& lengths : unseen) {
+      for (const auto& c : r.chosen) {
+        Eigen::VectorXd q;
+        ++total;
+        if (!touchPosture(model, lengths, c.position_mm, q) || (q - c.q_nominal).cwiseAbs().maxCoeff() > o.max_branch_rad) ++off;
+      }
+    }
+    return static_cast<double>(off) / total;
+  };
+  DesignOptions unchecked = o;
+  unchecked.check_bodies = 0;
+  const double with_check = offBranch(designProtocol(model, o, {})), without = offBranch(designProtocol(model, unchecked, {}));
+  MESSAGE("designed points off the nominal branch or out of reach for 200 unseen bodies: " << 100 * with_check
+                                                                                          << " % (checked on 200 bodies), "
+                                                                                          << 100 * without
+                                                                                          << " % (4 bodies only)");
+  CHECK(with_check <= 0.005);
+  CHECK(without > with_check);
 }

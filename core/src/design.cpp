@@ -143,6 +143,21 @@ std::vector<Eigen::VectorXd> designPopulation(const ModelDescription& model, con
   return out;
 }
 
+bool touchPosture(const ModelDescription& model, const Eigen::VectorXd& lengths, const Eigen::Vector3d& point,
+                  Eigen::VectorXd& q) {
+  return posture(model, Body(model, lengths), point, q);
+}
+
+/// The bodies every candidate is checked on: `check_bodies` drawn like the population (another
+/// stream).
+static std::vector<Eigen::VectorXd> checkPopulation(const ModelDescription& model, const DesignOptions& o) {
+  DesignOptions c = o;
+  c.bodies = o.check_bodies;
+  c.seed = o.seed * 0x9E3779B97F4A7C15ull + 3;
+  std::vector<Eigen::VectorXd> out = o.check_bodies > 0 ? designPopulation(model, c) : std::vector<Eigen::VectorXd>{};
+  return out;
+}
+
 double protocolCriterion(const ModelDescription& model, const std::vector<Eigen::VectorXd>& bodies,
                          const std::vector<Eigen::Vector3d>& points, const DesignOptions& o,
                          Eigen::VectorXd* per_length, int* reached) {
@@ -185,6 +200,8 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
   std::vector<Body> bodies;
   for (const auto& l : population) bodies.emplace_back(model, l);
   const Body nominal(model, model.defaults());
+  std::vector<Body> check;
+  for (const auto& l : checkPopulation(model, o)) check.emplace_back(model, l);
 
   // Candidates: random postures of the nominal body inside its ranges of motion (a tenth of each
   // range kept clear at both ends, the held joints at home), their club-head points; kept when
@@ -216,12 +233,22 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
     bool all = posture(model, nominal, p, cand.q_nominal) &&
                mountRcond(nominal_mounts, cand.q_nominal, gyros) >= o.min_rcond &&
                pathRcond(nominal_mounts, start, cand.q_nominal, gyros) >= o.min_rcond;
+    // Made the same way by a body: reached, well conditioned there and on the way from the start
+    // posture, on the nominal body's IK branch.
+    auto madeBy = [&](const Body& body, Eigen::VectorXd& qb) {
+      return posture(model, body, p, qb) && (qb - cand.q_nominal).cwiseAbs().maxCoeff() <= o.max_branch_rad &&
+             mountRcond(nominal_mounts, qb, gyros) >= o.min_rcond &&
+             pathRcond(nominal_mounts, startPosture(model, body.ik_chain), qb, gyros) >= o.min_rcond;
+    };
     for (std::size_t b = 0; b < bodies.size() && all; ++b) {
       Eigen::VectorXd qb;
-      all = posture(model, bodies[b], p, qb) && mountRcond(nominal_mounts, qb, gyros) >= o.min_rcond &&
-            pathRcond(nominal_mounts, startPosture(model, bodies[b].ik_chain), qb, gyros) >= o.min_rcond;
+      all = madeBy(bodies[b], qb);
       if (all) cand.info.push_back(information(bodies[b].chain, qb, o));
       if (all) cand.q.push_back(qb);
+    }
+    for (std::size_t b = 0; b < check.size() && all; ++b) {
+      Eigen::VectorXd qb;
+      all = madeBy(check[b], qb);
     }
     if (all) candidates.push_back(std::move(cand));
   }

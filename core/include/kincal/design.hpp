@@ -34,7 +34,7 @@ namespace kincal {
 /// What `designProtocol` is asked.
 struct DesignOptions {
   int touches = 12;               ///< K: calibration touches to choose
-  int candidates = 600;           ///< random candidate postures tried (before the reach filter)
+  int candidates = 5000;          ///< random candidate postures tried (before the reach filter)
   int bodies = 60;                ///< population size
   std::uint64_t seed = 2026;      ///< candidates, bodies and random sets come from it
   double scale_min = 0.9, scale_max = 1.1;  ///< body scale f ~ U(min, max) of the model's defaults
@@ -49,6 +49,13 @@ struct DesignOptions {
   /// Candidates whose posture (any body) or whose move from the start posture (the nominal body)
   /// has a mount model worse conditioned than this are left out: 12.5× gyro_adc's `min_rcond` (with 0.05, 25–40 % of the simulated sessions crossed near-singular postures).
   double min_rcond = 0.25;
+  /// Every candidate is also checked on a second, larger population (drawn like the first, this
+  /// many): each of those bodies reaches it, well conditioned, on the nominal body's IK branch. Without it a
+  /// body near the edge of its reach took another branch through a singular posture, and every
+  /// touch after it was left out (1 of 40 simulated sessions of the K = 12 design).
+  int check_bodies = 200;
+  /// The IK branch: no joint of a body's posture more than this from the nominal body's.
+  double max_branch_rad = 0.8;
 };
 
 /// One designed (or compared) point, with the nominal body's posture there.
@@ -88,6 +95,12 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
 double protocolCriterion(const ModelDescription& model, const std::vector<Eigen::VectorXd>& bodies,
                          const std::vector<Eigen::Vector3d>& points, const DesignOptions& options,
                          Eigen::VectorXd* per_length = nullptr, int* reached = nullptr);
+
+/// The posture a subject with `lengths` (mm) takes to touch `point` as the simulator's subject does
+/// (inverse kinematics from the model's start posture, the held joints at home); false when it
+/// cannot reach it.
+bool touchPosture(const ModelDescription& model, const Eigen::VectorXd& lengths, const Eigen::Vector3d& point,
+                  Eigen::VectorXd& q);
 
 /// The population of `options` for `model`: `bodies` length vectors (mm), deterministic in the seed.
 std::vector<Eigen::VectorXd> designPopulation(const ModelDescription& model, const DesignOptions& options);

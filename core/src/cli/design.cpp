@@ -68,7 +68,7 @@ int designCommand(const Args& args) {
       "a protocol to compare with and take the identify touches from (a protocol file, a study's protocol or a "
       "simulate config: /touches or /defaults/touches; wrist-at-home touches are identify's, the others calibrate's)")(
       "output,o", po::value<std::string>(), "the protocol file to write (JSON)")(
-      "candidates", po::value<int>()->default_value(600), "random candidate postures")(
+      "candidates", po::value<int>()->default_value(5000), "random candidate postures")(
       "bodies", po::value<int>()->default_value(60), "bodies in the population (the model's defaults x U(0.9, 1.1) x (1 + 0.03 z))")(
       "seed", po::value<unsigned long long>()->default_value(2026), "seed of the candidates, bodies and random sets")(
       "angle-sigma", po::value<double>()->default_value(0.002), "sigma_q per joint, rad")(
