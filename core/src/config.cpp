@@ -313,8 +313,8 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
   CalibrateOptions o;
   const std::string at = "/calibrate";
   if (!r.object(j, at,
-                {"touches", "free", "joint_offsets", "joint_scales", "min_touches", "prior",
-                 "noise", "loss", "loss_scale", "sensor"}))
+                {"touches", "free", "joint_offsets", "joint_scales", "min_touches", "include_identify_touches",
+                 "prior", "noise", "loss", "loss_scale", "sensor"}))
     return o;
   if (j.contains("sensor")) {
     const std::string sp = at + "/sensor";
@@ -356,6 +356,7 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
   o.joint_offsets = r.integers(j, at, "joint_offsets");
   o.joint_scales = r.integers(j, at, "joint_scales");
   o.min_touches = static_cast<int>(r.integer(j, at, "min_touches", o.min_touches, 1, kMaxCount));
+  o.include_identify_touches = r.boolean(j, at, "include_identify_touches", o.include_identify_touches);
   readPrior(r, j, at, o.prior);
   readNoise(r, j, at, o.noise);
   readLoss(r, j, at, o.loss);

@@ -766,6 +766,13 @@ Estimate calibrate(const ModelDescription& model, const std::vector<Touch>& touc
                "the identification touches (hint: record more calibration touches)",
                used.size(), touchList(used).c_str(), options.min_touches));
   }
+  if (options.include_identify_touches) {
+    for (const auto& t : touches) {
+      if (std::find(identified.touch_ids.begin(), identified.touch_ids.end(), t.id) != identified.touch_ids.end()) {
+        used.push_back(t);
+      }
+    }
+  }
   Chain chain = chainWith(model, identified.lengths_mm);
   if (identified.joint_offsets_rad.size() == model.dof())
     chain.setJointOffsets(identified.joint_offsets_rad);

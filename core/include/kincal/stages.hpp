@@ -158,6 +158,10 @@ struct CalibrateOptions {
   /// Joints (1-based) whose angle scale factors to estimate (gyro gain errors).
   std::vector<int> joint_scales;
   int min_touches = 4;  ///< fewer calibration touches are refused (thesis: at least four)
+  /// Also fit the identification's touches (their angles integrated again with the calibrated
+  /// sensors, each with its own σ). The identification hands on start values only, never its
+  /// estimate as a prior, so no touch counts twice; `min_touches` still counts the others.
+  bool include_identify_touches = false;
   PriorOptions prior;   ///< optional anthropometric prior
   NoiseModel noise;     ///< touch weighting / errors-in-variables
   RobustLoss loss;      ///< robust loss of the touch residuals
@@ -207,8 +211,8 @@ KINCAL_API ModelDescription wristAtHomeModel(const ModelDescription& six);
 KINCAL_API Estimate identify(const ModelDescription& model, const std::vector<Touch>& touches,
                              const IdentifyOptions& options, const SolverPlugin& solver);
 
-/// Calibrates from ≥ `min_touches` touches distinct from those of `identified`, starting from its
-/// values. With `options.sensor.enabled`, `gyro` (the recording's stream; the touches need their
+/// Calibrates from ≥ `min_touches` touches distinct from those of `identified` (with
+/// `include_identify_touches`, its touches as well), starting from its values. With `options.sensor.enabled`, `gyro` (the recording's stream; the touches need their
 /// rows in it) is re-integrated with the estimated sensor parameters until they stop moving, and
 /// `zero_returns` (row windows of the stream) are used as known-posture observations.
 /// Throws like `identify`.

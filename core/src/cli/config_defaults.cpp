@@ -56,6 +56,7 @@ ojson calibrateJson(const CalibrateOptions& o) {
   j["joint_offsets"] = o.joint_offsets;
   j["joint_scales"] = o.joint_scales;
   j["min_touches"] = o.min_touches;
+  j["include_identify_touches"] = o.include_identify_touches;
   j["prior"] = priorJson(o.prior);
   j["noise"] = noiseJson(o.noise);
   j["loss"] = lossName(o.loss.kind);
