@@ -4,6 +4,8 @@
 // design against the thesis rig's points and random sets of the same candidates.
 #include <doctest/doctest.h>
 
+#include "approx.hpp"
+
 #include <Eigen/Dense>
 #include <cmath>
 #include <vector>
@@ -82,7 +84,7 @@ TEST_CASE("design: the criterion equals the Fisher information by central differ
   const double ours = protocolCriterion(model, {model.defaults()}, points, o, &per_length, &reached);
   CHECK(reached == 1);
   const double theirs = criterionByDifferences(model, model.defaults(), qs, o);
-  CHECK(ours == doctest::Approx(theirs).epsilon(1e-5));
+  CHECK(ours == test::relative(theirs, 1e-5));
   CHECK(per_length.size() == static_cast<Eigen::Index>(model.parameters.size()));
 }
 

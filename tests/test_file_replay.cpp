@@ -1,6 +1,8 @@
 // file_replay: joint-angle tables from CSV (a simulated session's replay table) and HDF5 files in
 // kincal's layout, against the truth they were written from.
 #include <doctest/doctest.h>
+
+#include "approx.hpp"
 #include <hdf5.h>
 
 #include <cmath>
@@ -124,9 +126,9 @@ TEST_CASE("CSV joint tables: columns by joint name, touches by window, bad table
   const Recording r = test::sensor("file_replay")->read(
       model, {{"file", file}, {"touches", {{{"id", "I1"}, {"target_mm", {1, 2, 3}}, {"start_s", 0.0}, {"end_s", 0.15}}}}}, "/sensor");
   REQUIRE(r.touches.size() == 1);
-  CHECK(r.touches[0].q[0] == doctest::Approx(0.1));
-  CHECK(r.touches[0].q[3] == doctest::Approx(0.4));
-  CHECK(r.swings[0].q(2, 0) == doctest::Approx(0.3));
+  CHECK(r.touches[0].q[0] == test::relative(0.1, 1e-12));
+  CHECK(r.touches[0].q[3] == test::relative(0.4, 1e-12));
+  CHECK(r.swings[0].q(2, 0) == test::relative(0.3, 1e-12));
   test::writeText(file, "time_s,waist_rotation,shoulder_abduction,shoulder_flexion,elbow\n0,0,0,0,0\n");
   CHECK_THROWS_WITH_AS(test::sensor("file_replay")->read(model, {{"file", file}}, "/sensor"),
                        (file + ": unknown column \"elbow\" for model dh4; expected the joints waist_rotation, "

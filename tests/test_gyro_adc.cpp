@@ -2,6 +2,8 @@
 // and bad data.
 #include <doctest/doctest.h>
 
+#include "approx.hpp"
+
 #include <cmath>
 #include <regex>
 #include <set>
@@ -99,7 +101,7 @@ TEST_CASE("a 3 % scale error alone gives 3 % angle error before calibration") {
     scaled = std::max(scaled, (t.q - 1.03 * truth).cwiseAbs().maxCoeff());
     // The waist gyro measures joint 1's rate alone: its angle is exactly 3 % too large.
     CAPTURE(t.id);
-    CHECK(t.q[0] == doctest::Approx(1.03 * truth[0]).epsilon(1e-4));
+    CHECK(t.q[0] == test::relative(1.03 * truth[0], 1e-4));
   }
   MESSAGE("scale 3 %: max |q - truth| " << plain << " rad, max |q - 1.03 truth| " << scaled << " rad");
   CHECK(plain > 0.03);            // the touches reach 1 rad and more: 3 % of that is visible
@@ -116,7 +118,7 @@ TEST_CASE("a constant bias: without re-estimation the predicted drift b*t, with 
     const double drift = none.truth ? t.q[0] - none.truth->touch_q.at(t.id)[0] : 0.0;
     const double predicted = b_dps / 57.29577951308232 * t.t_s;  // integrated from t = 0
     CAPTURE(t.id);
-    CHECK(drift == doctest::Approx(predicted).epsilon(1e-3));
+    CHECK(drift == test::relative(predicted, 1e-3));
     CHECK(predicted > 0.03);
   }
   const Errors e = compare(test::readGyro(model, path, {{"bias", "zero_window"}}));
@@ -195,7 +197,7 @@ TEST_CASE("white noise, misalignment, touch imprecision and mounting offsets eac
     MESSAGE("mount offsets 0.02 rad: touch max " << raw.touch_max << " rad; offsets " << offset.transpose());
     CHECK(raw.touch_max > 0.01);
     // Joint 1's gyro sees joint 1 alone: its angle lacks exactly the offset of the zero posture.
-    for (const auto& t : r.touches) CHECK(t.q[0] + offset[0] == doctest::Approx(r.truth->touch_q.at(t.id)[0]).epsilon(1e-6));
+    for (const auto& t : r.touches) CHECK(t.q[0] + offset[0] == test::relative(r.truth->touch_q.at(t.id)[0], 1e-6));
     CHECK(std::abs(offset[0]) > 1e-3);
   }
 }

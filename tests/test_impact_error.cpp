@@ -4,6 +4,8 @@
 // noise term against a Monte Carlo of white rate noise integrated through the same session.
 #include <doctest/doctest.h>
 
+#include "approx.hpp"
+
 #include <Eigen/Dense>
 #include <cmath>
 #include <random>
@@ -108,13 +110,13 @@ TEST_CASE("the Jacobians at impact agree with central differences of the whole r
   // Without rate noise in the stream the covariance is G C Gᵀ, and each source its own block.
   const Eigen::Matrix3d expected = ie.position_jacobian * s.estimate.covariance * ie.position_jacobian.transpose();
   CHECK((ie.position_covariance_mm2 - expected).norm() <= 1e-12 * expected.norm());
-  CHECK(ie.speed_sigma_mps == doctest::Approx(std::sqrt(ie.speed_gradient.dot(s.estimate.covariance * ie.speed_gradient))).epsilon(1e-12));
+  CHECK(ie.speed_sigma_mps == test::relative(std::sqrt(ie.speed_gradient.dot(s.estimate.covariance * ie.speed_gradient)), 1e-12));
   REQUIRE(ie.sources.size() == 4);  // lengths, zero posture, gyro gains, gyro tilts
   CHECK(ie.sources[0].name == "lengths");
   CHECK(ie.sources[0].position_sigma_mm ==
-        doctest::Approx(ie.position_jacobian.col(0).norm() * std::sqrt(s.estimate.covariance(0, 0))).epsilon(1e-12));
+        test::relative(ie.position_jacobian.col(0).norm() * std::sqrt(s.estimate.covariance(0, 0)), 1e-12));
   const Eigen::Vector3d u = (tr.figures.impact_position_mm - *tr.ball_mm).normalized();
-  CHECK(ie.miss_sigma_mm == doctest::Approx(std::sqrt(u.dot(expected * u))).epsilon(1e-9));
+  CHECK(ie.miss_sigma_mm == test::relative(std::sqrt(u.dot(expected * u)), 1e-9));
   double share = 0.0;
   for (const auto& src : ie.sources) share += src.share;
   CHECK(share == doctest::Approx(1.0));
@@ -161,7 +163,7 @@ TEST_CASE("the angle noise term matches a Monte Carlo of white rate noise throug
   // the bias sensitivity (white noise at different times reaches the club head through the mount
   // model of its own time): within 10 %. Without the window's correlation with the integrated
   // noise it would read 22 % high here (1/n0 + 1/N against 1/n0 − 1/N).
-  CHECK(predicted == doctest::Approx(mc).epsilon(0.10));
+  CHECK(predicted == test::relative(mc, 0.10));
 }
 
 TEST_CASE("without a valid covariance the error at the ball is unknown and says why") {

@@ -3,6 +3,8 @@
 // differences of the whole integration.
 #include <doctest/doctest.h>
 
+#include "approx.hpp"
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <chrono>
@@ -167,7 +169,7 @@ TEST_CASE("window means and spreads are those of the angles over the window's ro
     CHECK((r.window_q[w] - mean).cwiseAbs().maxCoeff() < 1e-15);
     for (int k = 0; k < 6; ++k) {
       const double sd = std::sqrt((block.col(k).array() - mean[k]).square().mean());
-      CHECK(r.window_spread[w][k] == doctest::Approx(sd).epsilon(1e-12));
+      CHECK(r.window_spread[w][k] == test::relative(sd, 1e-12));
     }
   }
   CHECK((r.window_spread[1].array() == 0.0).all());
@@ -206,7 +208,7 @@ TEST_CASE("the tilt basis is orthonormal and perpendicular to the axis; zero til
     // A small tilt m1 turns the axis by |m1| towards t1.
     const Eigen::Vector3d a = tiltedGyroAxis(u, 0.01, 0.0);
     CHECK(std::abs(a.norm() - 1.0) < 1e-15);
-    CHECK(std::acos(a.dot(u)) == doctest::Approx(std::atan(0.01)).epsilon(1e-9));
+    CHECK(std::acos(a.dot(u)) == test::relative(std::atan(0.01), 1e-9));
     CHECK(a.dot(t1) > 0.0);
     CHECK(std::abs(a.dot(t2)) < 1e-15);
   }

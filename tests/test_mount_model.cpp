@@ -2,6 +2,8 @@
 // link rotations and against analytic joint-angle trajectories.
 #include <doctest/doctest.h>
 
+#include "approx.hpp"
+
 #include <Eigen/Dense>
 #include <cmath>
 #include <random>
@@ -72,7 +74,7 @@ TEST_CASE("mount matrix rows equal the gyro axis dotted into the numerically dif
       const Eigen::VectorXd omega = M * dq;
       for (std::size_t g = 0; g < model.gyros.size(); ++g) {
         const double expected = model.gyros[g].axis.dot(numericBodyRate(chain, q, dq, model.gyros[g].link));
-        CHECK(omega[static_cast<Eigen::Index>(g)] == doctest::Approx(expected).epsilon(1e-7));
+        CHECK(omega[static_cast<Eigen::Index>(g)] == test::relative(expected, 1e-7));
       }
       // The solve inverts the forward model.
       const Eigen::VectorXd back = jointRatesFromGyros(chain, data, model.gyros, omega, "test");
@@ -373,7 +375,7 @@ TEST_CASE("solve: the rates and the condition estimate of the QR at any posture"
       }
       const Eigen::VectorXd dq = solver.solve(q, omega);
       CHECK((dq - expected).norm() <= 1e-9 * std::max(1.0, expected.norm()));
-      CHECK(solver.lastRcond() == doctest::Approx(reference.rcond).epsilon(1e-9));
+      CHECK(solver.lastRcond() == test::relative(reference.rcond, 1e-9));
     }
   }
 }

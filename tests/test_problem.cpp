@@ -2,6 +2,8 @@
 // weights, robust losses, diagnostics and the identifiability refusals.
 #include <doctest/doctest.h>
 
+#include "approx.hpp"
+
 #include <Eigen/Dense>
 #include <random>
 
@@ -145,10 +147,10 @@ TEST_CASE("sensor parameters: postures linear in them, zero returns, priors; Jac
       problem.evaluate(x, r, nullptr);
       const Eigen::Index at = 3 * 6 + (eiv ? 6 * dof : 0);
       const Eigen::VectorXd q_ret = returns[0].q + returns[0].sensitivity * (x.segment(3, 4) - sb.reference);
-      CHECK(r[at] == doctest::Approx((q_ret[0] - (0.01 + x[3] - 0.01)) / 0.005).epsilon(1e-12));
-      CHECK(r[at + 1] == doctest::Approx(q_ret[1] / 0.005).epsilon(1e-12));
-      CHECK(r[at + 2] == doctest::Approx((q_ret[2] - (x[4] + 0.02)) / 0.005).epsilon(1e-12));
-      CHECK(r[r.size() - 1] == doctest::Approx(x[5] / 0.03).epsilon(1e-12));
+      CHECK(r[at] == test::relative((q_ret[0] - (0.01 + x[3] - 0.01)) / 0.005, 1e-12));
+      CHECK(r[at + 1] == test::relative(q_ret[1] / 0.005, 1e-12));
+      CHECK(r[at + 2] == test::relative((q_ret[2] - (x[4] + 0.02)) / 0.005, 1e-12));
+      CHECK(r[r.size() - 1] == test::relative(x[5] / 0.03, 1e-12));
     }
     // No noise model: sensor parameters (like priors) cannot be weighed against raw millimetres.
     ProblemSpec raw = spec;
@@ -234,10 +236,10 @@ TEST_CASE("robust losses: values and derivatives (Ceres' conventions)") {
       const double h = 1e-5 * s;
       loss.evaluate(s + h, rp);
       loss.evaluate(s - h, rm);
-      CHECK(rho[1] == doctest::Approx((rp[0] - rm[0]) / (2 * h)).epsilon(1e-6));
-      CHECK(rho[2] == doctest::Approx((rp[1] - rm[1]) / (2 * h)).epsilon(1e-4));
+      CHECK(rho[1] == test::relative((rp[0] - rm[0]) / (2 * h), 1e-6));
+      CHECK(rho[2] == test::relative((rp[1] - rm[1]) / (2 * h), 1e-4));
       if (kind == LossKind::kNone || s < 4.0)
-        CHECK(rho[0] == doctest::Approx(kind == LossKind::kCauchy ? 4.0 * std::log1p(s / 4.0) : s));
+        CHECK(rho[0] == test::relative(kind == LossKind::kCauchy ? 4.0 * std::log1p(s / 4.0) : s, 1e-12));
     }
   }
   double rho[3];
@@ -264,13 +266,13 @@ TEST_CASE("robust cost and gradient") {
   const Eigen::VectorXd x = problem.initial();
   Eigen::VectorXd g;
   const double f = problem.costAndGradient(x, g);
-  CHECK(f == doctest::Approx(problem.cost(x)));
+  CHECK(f == test::relative(problem.cost(x), 1e-12));
   for (int c = 0; c < problem.parameterCount(); ++c) {
     const double h = 1e-6 * std::max(1.0, std::abs(x[c]));
     Eigen::VectorXd xp = x, xm = x;
     xp[c] += h;
     xm[c] -= h;
-    CHECK(g[c] == doctest::Approx((problem.cost(xp) - problem.cost(xm)) / (2 * h)).epsilon(1e-5));
+    CHECK(g[c] == test::relative((problem.cost(xp) - problem.cost(xm)) / (2 * h), 1e-5));
   }
 }
 
@@ -291,21 +293,21 @@ TEST_CASE("diagnostics: covariance (JᵀJ)⁻¹σ̂², correlation, singular val
   problem.evaluate(problem.initial(), r, &J);
   const double sigma2 = r.squaredNorm() / (18 - 5);
   const Eigen::MatrixXd cov = (J.transpose() * J).inverse() * sigma2;
-  CHECK(e.sigma2 == doctest::Approx(sigma2));
+  CHECK(e.sigma2 == test::relative(sigma2, 1e-9));
   CHECK((e.covariance - cov).cwiseAbs().maxCoeff() < 1e-9 * cov.cwiseAbs().maxCoeff());
   CHECK((e.sigma - cov.diagonal().cwiseSqrt()).cwiseAbs().maxCoeff() < 1e-9);
   for (int i = 0; i < 5; ++i) {
     CHECK(e.correlation(i, i) == doctest::Approx(1.0));
     for (int j = 0; j < 5; ++j)
-      CHECK(e.correlation(i, j) == doctest::Approx(cov(i, j) / std::sqrt(cov(i, i) * cov(j, j))));
+      CHECK(e.correlation(i, j) == test::absolute(cov(i, j) / std::sqrt(cov(i, i) * cov(j, j)), 1e-9));
   }
   const Eigen::VectorXd scale = J.colwise().norm().cwiseInverse();
   const Eigen::VectorXd s =
       Eigen::JacobiSVD<Eigen::MatrixXd>(J * scale.asDiagonal()).singularValues();
   CHECK((e.singular_values - s).cwiseAbs().maxCoeff() < 1e-12);
   CHECK(e.condition == doctest::Approx(s[0] / s[4]));
-  CHECK(e.o3 == doctest::Approx(s[4]));
-  CHECK(e.o1 == doctest::Approx(std::pow(s.prod(), 0.2) / std::sqrt(18.0)));
+  CHECK(e.o3 == test::relative(s[4], 1e-9));
+  CHECK(e.o1 == test::relative(std::pow(s.prod(), 0.2) / std::sqrt(18.0), 1e-9));
   CHECK(e.residuals_mm.rows() == 6);
   CHECK(e.residualNorms().norm() == doctest::Approx(r.norm()));
   CHECK(e.touch_ids == std::vector<std::string>{"T1", "T2", "T3", "T4", "T5", "T6"});

@@ -1,6 +1,8 @@
 // The trajectory stage's figures on synthetic paths with known answers.
 #include <doctest/doctest.h>
 
+#include "approx.hpp"
+
 #include <cmath>
 
 #include "builtin_models.hpp"
@@ -95,7 +97,7 @@ TEST_CASE("rule ball: impact at the crossing when the follow-through ends farthe
   CHECK(f.impact_index >= 112);
   CHECK(f.impact_index <= 113);
   const double impact_t = 0.01 * (f.impact_index + f.impact_fraction);
-  CHECK(impact_t == doctest::Approx(kCrossing).epsilon(0.005 / kCrossing));
+  CHECK(impact_t == test::absolute(kCrossing, 0.005));  // s
   CHECK(f.miss_mm < 15.0);  // the chord between the two samples passes 11 mm from the ball
   CHECK(f.miss_at_impact_mm == doctest::Approx(f.miss_mm));
   // Central differences at 100 Hz across the bend into the follow-through read 37.7 m/s.
@@ -124,7 +126,7 @@ TEST_CASE("figures at a given impact instant, and the sample of a time") {
                        InputError);
   const PathFigures f = pathFiguresAt(p, v, Eigen::Vector3d::Zero(), 112.75, "test");
   CHECK(f.impact_index == 113);
-  CHECK(f.impact_fraction == doctest::Approx(-0.25));
+  CHECK(f.impact_fraction == test::relative(-0.25, 1e-12));
   const Eigen::Vector3d expected = (0.25 * p.row(112) + 0.75 * p.row(113)).transpose();
   CHECK((f.impact_position_mm - expected).norm() < 1e-9);
   CHECK(f.impact_speed_mps == doctest::Approx(0.25 * v[112] + 0.75 * v[113]));
@@ -183,7 +185,7 @@ TEST_CASE("the true figures take the truth's impact time, not the rule") {
   CHECK(tr.truth_impact_known);
   const PathFigures& g = tr.truth_figures;
   CHECK(g.impact_index == 112);
-  CHECK(g.impact_fraction == doctest::Approx(-0.25));
+  CHECK(g.impact_fraction == test::relative(-0.25, 1e-12));
   const Eigen::Vector3d expected = (0.25 * path.row(111) + 0.75 * path.row(112)).transpose();
   CHECK((g.impact_position_mm - expected).norm() < 1e-9);
   CHECK(g.miss_at_impact_mm == doctest::Approx((expected - *rec.ball_mm).norm()));

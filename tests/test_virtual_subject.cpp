@@ -2,6 +2,8 @@
 // motion, a realistic swing, and clear errors for what the subject cannot do.
 #include <doctest/doctest.h>
 
+#include "approx.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -158,7 +160,7 @@ TEST_CASE("a simulated session is a valid session whose file matches its sha256 
   CHECK(table.x_columns == "One");
   REQUIRE(table.channels.size() == 7);
   CHECK(table.channels[6].name == "marker");
-  CHECK(table.channels[0].delta_x == doctest::Approx(0.01));
+  CHECK(table.channels[0].delta_x == test::relative(0.01, 1e-12));
   // Round trip of the session document.
   CHECK(sessionToJson(sessionFromJson(sessionToJson(session), "x")).dump() == sessionToJson(session).dump());
 }
@@ -303,15 +305,15 @@ TEST_CASE("scale errors and zero-posture offsets: uniform or Gaussian, as asked"
   std::vector<double> scales, offsets;
   draws("", "", scales, offsets);  // the defaults: uniform scales, Gaussian offsets
   CHECK(maxAbs(scales) <= a);
-  CHECK(sampleSigma(scales) == doctest::Approx(a / std::sqrt(3.0)).epsilon(0.1));
-  CHECK(sampleSigma(offsets) == doctest::Approx(a).epsilon(0.1));
+  CHECK(sampleSigma(scales) == test::relative(a / std::sqrt(3.0), 0.1));
+  CHECK(sampleSigma(offsets) == test::relative(a, 0.1));
   CHECK(maxAbs(offsets) > a);
   std::vector<double> scales_g, offsets_u;
   draws("gaussian", "uniform", scales_g, offsets_u);
-  CHECK(sampleSigma(scales_g) == doctest::Approx(a).epsilon(0.1));
+  CHECK(sampleSigma(scales_g) == test::relative(a, 0.1));
   CHECK(maxAbs(scales_g) > 2 * a);  // 900 normal draws: some beyond 2σ, none of a uniform's
   CHECK(maxAbs(offsets_u) <= a);
-  CHECK(sampleSigma(offsets_u) == doctest::Approx(a / std::sqrt(3.0)).epsilon(0.1));
+  CHECK(sampleSigma(offsets_u) == test::relative(a / std::sqrt(3.0), 0.1));
   // The default names give the default bytes; an unknown name is an error naming the pointer.
   json cfg = test::subject("s07", "mems_consumer");
   const std::string plain = fileNamed(sim->simulate(model, cfg, "c"), "recording.lvm").bytes;
