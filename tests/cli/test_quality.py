@@ -306,8 +306,8 @@ for p_ in params:
 rc2, so_d, se2 = run(*args)
 if rc == 0 and rc2 == 0:
     a, b = json.loads(so_t), json.loads(so_d)
-    check(np.allclose(a["end"]["position"], b["end"]["position"], atol=1e-9) and
-          np.allclose(a["end"]["rotation"], b["end"]["rotation"], atol=1e-12), f"fk dh_table vs dh6 {a['end']} {b['end']}")
+    check(np.allclose(a["end"]["position"], b["end"]["position"], rtol=0, atol=1e-9) and
+          np.allclose(a["end"]["rotation"], b["end"]["rotation"], rtol=0, atol=1e-12), f"fk dh_table vs dh6 {a['end']} {b['end']}")
 else:
     check(False, f"fk --table: {rc} {se} / {rc2} {se2}")
 # a later run with the exported subject as its model

@@ -256,7 +256,7 @@ check(rc == 0 and "linear_qr" in so and "final cost" in so, f"compare: {rc} {so}
 if rc == 0:
     with h5py.File(cmp_out, "r") as f:
         v = f["/compare/values"][()]
-        check(v.shape == (4, 5) and np.allclose(v, v[2], atol=1e-3), f"compare values agree with linear_qr: {v}")
+        check(v.shape == (4, 5) and np.allclose(v, v[2], rtol=0, atol=1e-3), f"compare values agree with linear_qr: {v}")
 
 # --- batch: the goldens, and a broken session failing alone
 bdir = os.path.join(TMP, "batch")

@@ -107,17 +107,17 @@ with h5py.File(out1, "r") as f:
         # stature), each length f · default · (1 ± a few %).
         scale, truth = g["scale"][()], g["truth_lengths"][()]
         check(np.all((scale >= 0.9) & (scale <= 1.1)), f"{cell}: scale {scale}")
-        check(np.allclose(g["stature_mm"][()], 1450 / 0.818 * scale, rtol=1e-12), f"{cell}: stature")
+        check(np.allclose(g["stature_mm"][()], 1450 / 0.818 * scale, rtol=1e-12, atol=0), f"{cell}: stature")
         ratio = truth / (np.outer(scale, DEFAULTS))
         check(np.all(np.abs(ratio - 1) < 0.15), f"{cell}: lengths around f x defaults: {ratio}")
         # The summary from the per-trial arrays, over the trials that ran and converged.
         err, sig = g["calibrate_error"][()][ok], g["calibrate_sigma"][()][ok]
         check(math.isclose(g.attrs["mean_link_error_mm"], np.mean(np.mean(np.abs(err), axis=1)), rel_tol=1e-12),
               f"{cell}: mean link error")
-        check(np.allclose(g.attrs["rms_error_mm"], np.sqrt(np.mean(err ** 2, axis=0)), rtol=1e-12), f"{cell}: RMS")
+        check(np.allclose(g.attrs["rms_error_mm"], np.sqrt(np.mean(err ** 2, axis=0)), rtol=1e-12, atol=0), f"{cell}: RMS")
         check(math.isclose(g.attrs["coverage"], np.mean(np.abs(err) <= 1.96 * sig), rel_tol=1e-12), f"{cell}: coverage")
         check(np.allclose(g.attrs["rms_over_crlb"],
-                          g.attrs["rms_error_mm"] / np.sqrt(np.mean(g["crlb_sigma"][()][ok] ** 2, axis=0)), rtol=1e-12),
+                          g.attrs["rms_error_mm"] / np.sqrt(np.mean(g["crlb_sigma"][()][ok] ** 2, axis=0)), rtol=1e-12, atol=0),
               f"{cell}: RMS/CRLB")
         check(math.isclose(g.attrs["max_miss_mm"], np.max(g["miss_mm"][()][ok]), rel_tol=1e-12), f"{cell}: max miss")
         # The error at the ball: its coverage from the per-trial squared Mahalanobis distances
@@ -177,7 +177,7 @@ if trial_check:
                   f"calibrate errors: run {err} vs study {trial_check['error']}")
             check(np.allclose(id_err, trial_check["identify_error"], rtol=0, atol=1e-9),
                   f"identify errors: run {id_err} vs study {trial_check['identify_error']}")
-            check(np.allclose(sig, trial_check["sigma"], rtol=1e-12), "calibrate sigma")
+            check(np.allclose(sig, trial_check["sigma"], rtol=1e-12, atol=0), "calibrate sigma")
             check(math.isclose(tr["miss_mm"], trial_check["miss"], rel_tol=1e-12), "miss")
             check(math.isclose(tr["impact_speed_mps"] - tr["truth_impact_speed_mps"], trial_check["speed_error"],
                                rel_tol=1e-9), "speed error")
