@@ -196,7 +196,7 @@ TEST_CASE("the true figures take the truth's impact time, not the rule") {
   // The reconstructed figures keep the rule; the errors are against the truth's impact.
   CHECK(tr.figures.impact_index == 110);
   CHECK(tr.figures.impact_speed_mps - g.impact_speed_mps ==
-        doctest::Approx(same.figures.impact_speed_mps - 2.5));
+        test::relative(same.figures.impact_speed_mps - 2.5, 1e-12));
 
   rec.truth->swing_impact_t_s["swing1"] = 7.0;
   CHECK_THROWS_WITH_AS(reconstructTrajectory(chain, rec, options),
