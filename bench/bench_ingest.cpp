@@ -3,9 +3,12 @@
 // alone from memory (MB/s), and the whole gyro_adc read — file, parse, counts → volts → rates,
 // bias, mount-model solve, integration, absolute → relative, touches — per session (ms, and MB/s of
 // .lvm); SHA-256 of the session's .lvm file (2.86 MB) by kincal's sha256Hex (OpenSSL EVP) and by
-// the hand-written code it replaced (bench/reference/sha256_own.cpp), both checked equal first.
+// the hand-written code it replaced (bench/reference/sha256_own.cpp), both checked equal first;
+// the mount-model integration alone (MountSolver::integrate, dh6, 60 001 samples of a smooth
+// motion of all six joints: the read's integration without the file, the profile's harness).
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +16,7 @@
 
 #include "builtin_models.hpp"
 #include "kincal/lvm.hpp"
+#include "kincal/mount_model.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/sensor_plugin.hpp"
 #include "kincal/sha256.hpp"
@@ -87,11 +91,40 @@ void gyroAdcSession(benchmark::State& state) {
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * bytes);
 }
 
+/// dh6's gyro rates for q_k(t) = a_k (sin(f_k t + k) − sin k), 1 kHz for 60 s.
+void mountIntegrate(benchmark::State& state) {
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  MountSolver solver(chain, model.gyros, "bench");
+  const Eigen::Index n = 60001;
+  Eigen::VectorXd t(n);
+  Eigen::MatrixXd omega(n, 6);
+  Eigen::VectorXd q(6), dq(6);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    t[i] = static_cast<double>(i) * 1e-3;
+    for (int k = 0; k < 6; ++k) {
+      const double f = 0.3 + 0.17 * k, a = 0.6 + 0.1 * k;
+      q[k] = a * std::sin(f * t[i] + k) - a * std::sin(static_cast<double>(k));
+      dq[k] = a * f * std::cos(f * t[i] + k);
+    }
+    omega.row(i) = solver.forward(q, dq).transpose();
+  }
+  const Eigen::VectorXd q0 = Eigen::VectorXd::Zero(6);
+  Eigen::VectorXd rcond;
+  for (auto _ : state) {
+    Eigen::MatrixXd angles = solver.integrate(t, omega, q0, &rcond);
+    benchmark::DoNotOptimize(angles.data());
+  }
+  state.counters["shortcut_solves"] = static_cast<double>(solver.shortcutSolves());
+  state.counters["qr_solves"] = static_cast<double>(solver.qrSolves());
+}
+
 }  // namespace
 
 BENCHMARK(lvmParse)->Unit(benchmark::kMillisecond);
 BENCHMARK(gyroAdcSession)->Unit(benchmark::kMillisecond);
 BENCHMARK(sha256Evp)->Unit(benchmark::kMillisecond);
 BENCHMARK(sha256Own)->Unit(benchmark::kMillisecond);
+BENCHMARK(mountIntegrate)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();
