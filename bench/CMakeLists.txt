@@ -16,3 +16,7 @@ add_executable(bench_ingest bench_ingest.cpp reference/sha256_own.cpp)
 target_link_libraries(bench_ingest PRIVATE kincal::core kincal_warnings benchmark::benchmark)
 target_include_directories(bench_ingest PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models)
 add_dependencies(bench_ingest kincal_sensor_gyro_adc kincal_cli)
+
+add_executable(bench_linalg bench_linalg.cpp)
+target_link_libraries(bench_linalg PRIVATE kincal::core kincal_warnings benchmark::benchmark)
+target_include_directories(bench_linalg PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models ${CMAKE_CURRENT_SOURCE_DIR})

@@ -19,6 +19,10 @@ KINCAL_BENCH_PROBLEMS="$out/problems.json" "$build/bench/bench_identify" --bench
 KINCAL_BENCH_SESSION="$out/ingest/ingest60/session.json" "$build/bench/bench_ingest" --benchmark_repetitions=3 \
   --benchmark_report_aggregates_only=true \
   --benchmark_format=json --benchmark_out="$out/ingest.json" --benchmark_out_format=json >/dev/null
+# The hand-written SVD and the old mount-model QR beside Eigen's decompositions.
+"$build/bench/bench_linalg" --benchmark_repetitions=3 --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
+  --benchmark_report_aggregates_only=true \
+  --benchmark_format=json --benchmark_out="$out/linalg.json" --benchmark_out_format=json >/dev/null
 # Whole-process CPU time of fk and identify (and the baseline: every plugin and HDF5 loaded).
 /usr/bin/python3 "$here/../bench/bench_startup.py" "$build/kincal" "$out/startup" "$out/startup.json"
 # kincal batch end to end (200 generated sessions, -j 1 and -j 2), when the command exists.

@@ -53,6 +53,20 @@ PAIRS += [
     ("calibrate +5 offsets, 8 touches, nlopt", "calibrateBench/nlopt_simplex_8", "scipy_lm/calibrate/8",
      "scipy lm", None, None),
 ]
+# The session read's integration alone (MountSolver::integrate, 180 001 solves).
+PAIRS += [("mount-model integration alone, 60 s dh6", "mountIntegrate", None, None, None, None)]
+
+# Hand-written kernels beside Eigen's decompositions (bench_linalg; ratio = Eigen's time / ours).
+for what, key in (("thin SVD of J*D, 6x5 (identify, 2 t.)", "t2"), ("thin SVD of J*D, 12x5 (4 t.)", "t4"),
+                  ("thin SVD of J*D, 24x5 (8 t.)", "t8"), ("thin SVD of J*D, 36x10 (calibrate)", "calibrate_t12")):
+    PAIRS += [(what, f"svdOwn/{key}", f"svdJacobi/{key}", "JacobiSVD", None, None)]
+PAIRS += [
+    ("  24x5, vs fixed-size JacobiSVD", "svdOwn/t8", "svdJacobiFixed24x5", "Jacobi 24x5", None, None),
+    ("  24x5, vs BDCSVD", "svdOwn/t8", "svdBdc/t8", "BDCSVD", None, None),
+    ("  36x10, vs BDCSVD", "svdOwn/calibrate_t12", "svdBdc/calibrate_t12", "BDCSVD", None, None),
+    ("mount-model QR 6x6, Eigen ColPivHouseholderQR", "mountQrEigenDynamic", "mountQrOwn", "own (old)", None, None),
+    ("  same, fixed-size 6x6", "mountQrEigenFixed", "mountQrOwn", "own (old)", None, None),
+]
 
 
 def fmt(ns):

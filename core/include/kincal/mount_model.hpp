@@ -51,8 +51,8 @@ Eigen::VectorXd jointRatesFromGyros(const Chain& chain, const ChainData& data,
 /// computes the condition estimate of the column-pivoted QR without the QR, from the pivoted
 /// LDLᵀ of MᵀM (the same |R_kk|² in exact arithmetic, same pivot rule). Everything else —
 /// near-singular postures, more gyros than free joints, other mounts, and `solve` — takes the
-/// column-pivoted Householder QR (Eigen's ColPivHouseholderQR step for step, on a fixed
-/// workspace), with its rank check and message.
+/// column-pivoted Householder QR (Eigen's ColPivHouseholderQR, its storage sized once), with its
+/// rank check and message.
 class MountSolver {
  public:
   /// Checks that the mounts fit the chain (throws InputError naming `where`).
