@@ -1,6 +1,7 @@
 # Every source in src/ belongs to the core library; src/cli/ is the command line.
 file(GLOB KINCAL_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/src/lvm/*.cpp)  # the .lvm/CSV parser, split by concern
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/lvm/*.cpp  # the .lvm/CSV parser, split by concern
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/mount/*.cpp)  # the mount model: matrix, QR solve, solver
 file(GLOB KINCAL_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cli/*.cpp)
 add_library(kincal SHARED ${KINCAL_CORE_SOURCES})
 add_library(kincal::core ALIAS kincal)
