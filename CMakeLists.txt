@@ -51,7 +51,6 @@ add_subdirectory(core)
 add_subdirectory(plugins/models)
 add_subdirectory(plugins/solvers)
 add_subdirectory(plugins/sensors)
-add_subdirectory(configs)
 
 if(KINCAL_BUILD_TESTS)
   enable_testing()

@@ -10,7 +10,7 @@ function(kincal_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBRARIES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES} ${ARG_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE kincal::core kincal_doctest_main kincal_warnings ${ARG_LIBRARIES})
-  target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models ${CMAKE_CURRENT_SOURCE_DIR})
+  target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models/builtin ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     KINCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     KINCAL_BINARY_DIR="${CMAKE_BINARY_DIR}"

@@ -1,5 +1,6 @@
 // The DH tables of the shipped body models (thesis Tables 2 and 6; the four-DOF model is ours,
-// see the thesis digest). Header-only, shared by the model plugins and the tests.
+// see the thesis digest). Header-only, shared by the model plugins (builtin_model.cpp beside it)
+// and the tests and benchmarks (on their include path).
 //
 // Ranges of motion are ours (the thesis gives none): generous anatomical ranges of each q about
 // the DH home, wide enough for an address posture, a backswing and a follow-through.

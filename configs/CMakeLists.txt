@@ -1,1 +1,0 @@
-# Example configs are data; tests run them.
