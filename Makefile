@@ -1,5 +1,10 @@
 # kincal: the two set-up commands are `make demo` and `make test`.
 BUILD_DIR ?= build
+# CI services set CI=true: there the preset dev makes warnings errors; a user's build (the preset
+# default) shows them without failing on a warning a newer compiler adds.
+ifeq ($(CI),true)
+PRESET    ?= dev
+endif
 PRESET    ?= default
 JOBS      ?= 2
 # make fuzz: seconds per harness, and which harnesses (fuzz/run.sh).
@@ -19,8 +24,10 @@ configure: deps
 build: configure
 	@cmake --build --preset $(PRESET) -j$(JOBS)
 
-# The main job on the shipped sample data.
-demo: build
+# The main job on the shipped sample data: builds the command line and the shipped plugins only
+# (the build preset demo), not the test programs.
+demo: configure
+	@cmake --build --preset demo -j$(JOBS)
 	@./scripts/demo.sh $(BUILD_DIR)
 
 # The whole test suite.
