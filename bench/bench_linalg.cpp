@@ -39,8 +39,9 @@ Eigen::MatrixXd scaledJacobian(int count, bool offsets) {
   std::vector<Touch> touches;
   for (int i = 0; i < count; ++i) {
     Touch t;
-    t.id = "T" + std::to_string(i + 1);
-    t.point = "P" + std::to_string(i + 1);
+    const std::string number = std::to_string(i + 1), id_prefix = "T", point_prefix = "P";
+    t.id = id_prefix + number;
+    t.point = point_prefix + number;
     t.q.resize(6);
     for (int k = 0; k < 6; ++k) {
       const double lo = chain.lowerLimits()[k], hi = chain.upperLimits()[k];
