@@ -12,7 +12,7 @@ set(KINCAL_FUZZ_DIR ${CMAKE_BINARY_DIR}/fuzz)
 file(GLOB_RECURSE KINCAL_FUZZ_SEED_SOURCES CONFIGURE_DEPENDS
   ${PROJECT_SOURCE_DIR}/tests/data/lvm/*.lvm ${PROJECT_SOURCE_DIR}/data/samples/*
   ${PROJECT_SOURCE_DIR}/configs/*.json ${PROJECT_SOURCE_DIR}/tests/golden/*.h5
-  ${CMAKE_CURRENT_SOURCE_DIR}/seeds/*)
+  ${CMAKE_CURRENT_SOURCE_DIR}/seeds/* ${CMAKE_CURRENT_SOURCE_DIR}/regressions/*/*)
 add_custom_command(OUTPUT ${KINCAL_FUZZ_DIR}/seeds.stamp
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT_DIR=${KINCAL_FUZZ_DIR}/seeds
           -P ${CMAKE_CURRENT_SOURCE_DIR}/collect_seeds.cmake

@@ -73,3 +73,15 @@ foreach(f ${files})
   get_filename_component(n ${f} NAME)
   seed(hdf5 ${f} ${n})
 endforeach()
+
+# Every target: the inputs that once failed (fuzz/regressions/TARGET/), so each run starts by
+# checking them again.
+file(GLOB files ${SOURCE_DIR}/fuzz/regressions/*/*)
+foreach(f ${files})
+  get_filename_component(n ${f} NAME)
+  get_filename_component(t ${f} DIRECTORY)
+  get_filename_component(t ${t} NAME)
+  if(NOT n STREQUAL "README.md")
+    seed(${t} ${f} regression_${n})
+  endif()
+endforeach()

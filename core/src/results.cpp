@@ -16,6 +16,7 @@
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/hdf5_strings.hpp"
 #include "kincal/output_file.hpp"
 #include "kincal/input_file.hpp"
 
@@ -425,13 +426,7 @@ ResultValue readValue(const Context& c, const ReadLimits& limits, hid_t obj, boo
     const htri_t variable = H5Tis_variable_str(type.get());
     if (variable < 0) c.fail(object, "cannot inspect the string type");
     if (variable > 0) {
-      Handle mem(c.check(H5Tcopy(H5T_C_S1), object, "cannot copy a type"), H5Tclose);
-      c.check(H5Tset_size(mem.get(), H5T_VARIABLE), object, "cannot set the size", 0);
-      c.check(H5Tset_cset(mem.get(), H5Tget_cset(type.get())), object, "cannot set the cset", 0);
-      std::vector<char*> raw(n, nullptr);
-      read(mem.get(), raw.data());
-      for (char* s : raw) v.strings.emplace_back(s ? s : "");
-      if (n > 0) H5Dvlen_reclaim(mem.get(), space.get(), H5P_DEFAULT, raw.data());
+      v.strings = readVariableLengthStrings(c.file, obj, is_attribute, n, object);  // never libhdf5's heap code
     } else {
       const std::size_t size = H5Tget_size(type.get());
       std::vector<char> raw(n * size);

@@ -18,6 +18,7 @@
 #include "kincal/checked.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/hdf5_strings.hpp"
 #include "kincal/input_file.hpp"
 #include "kincal/lvm.hpp"
 #include "kincal/sensor_plugin.hpp"
@@ -166,15 +167,7 @@ class H5File {
     checkDeclaredSize(path_, object, ds.get(), type.get(), &n, 1, bytes_);
     std::vector<std::string> out;
     if (H5Tis_variable_str(type.get()) > 0) {
-      Handle mem(H5Tcopy(H5T_C_S1), H5Tclose);
-      H5Tset_size(mem.get(), H5T_VARIABLE);
-      H5Tset_cset(mem.get(), H5Tget_cset(type.get()));
-      std::vector<char*> raw(static_cast<std::size_t>(n), nullptr);
-      if (n > 0 && H5Dread(ds.get(), mem.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, raw.data()) < 0) {
-        throw IoError(path_ + ": " + object + ": cannot read strings: " + errorStack());
-      }
-      for (char* s : raw) out.emplace_back(s ? s : "");
-      if (n > 0) H5Dvlen_reclaim(mem.get(), space.get(), H5P_DEFAULT, raw.data());
+      out = readVariableLengthStrings(path_, ds.get(), false, static_cast<std::size_t>(n), object);
     } else {
       const std::size_t size = H5Tget_size(type.get());
       std::vector<char> raw(static_cast<std::size_t>(n) * size);
