@@ -37,5 +37,6 @@ kincal_add_fuzzer(config fuzz_config.cpp)
 kincal_add_fuzzer(hdf5 fuzz_hdf5.cpp)
 # The touch reader is internal to `kincal identify`: the harness compiles identify.cpp in, and
 # links what that file's command needs from the other command-line sources.
-kincal_add_fuzzer(touches fuzz_touches.cpp ${PROJECT_SOURCE_DIR}/core/src/cli/commands.cpp)
+kincal_add_fuzzer(touches fuzz_touches.cpp ${PROJECT_SOURCE_DIR}/core/src/cli/commands.cpp
+  ${PROJECT_SOURCE_DIR}/core/src/cli/help.cpp)
 target_link_libraries(fuzz_touches PRIVATE Boost::program_options)
