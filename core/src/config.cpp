@@ -375,6 +375,14 @@ TrajectoryOptions readTrajectory(Reader& r, const json& j) {
   return o;
 }
 
+ValidateOptions readValidate(Reader& r, const json& j) {
+  ValidateOptions o;
+  const std::string at = "/validate";
+  if (!r.object(j, at, {"touches"})) return o;
+  o.touches = r.strings(j, at, "touches");
+  return o;
+}
+
 void checkParameters(const std::vector<std::string>& names, const std::string& ptr,
                      const ModelDescription& model, std::vector<std::string>& problems) {
   for (std::size_t i = 0; i < names.size(); ++i) {
@@ -416,7 +424,7 @@ RunConfig parseRunConfig(const json& doc, const KnownPlugins& known,
   c.document = doc;
   if (!r.object(doc, "",
                 {"schema_version", "notes", "plugin_dirs", "model", "sensor", "solver", "identify",
-                 "calibrate", "trajectory", "output"}))
+                 "calibrate", "trajectory", "validate", "output"}))
     return c;
   const long long version = r.integer(doc, "", "schema_version", kConfigSchemaVersion,
                                       std::numeric_limits<long long>::min(), std::numeric_limits<long long>::max());
@@ -465,6 +473,10 @@ RunConfig parseRunConfig(const json& doc, const KnownPlugins& known,
     c.calibrate->solver_options = c.solver.options;
   }
   if (trajectory) c.trajectory = readTrajectory(r, doc["trajectory"]);
+  if (stageOn(r, doc, "validate")) {
+    c.validate = readValidate(r, doc["validate"]);
+    if (!identify && !calibrate) r.fail("/validate", "needs an estimate to predict with; expected identify or calibrate");
+  }
   if (!identify && !calibrate && !trajectory) {
     r.fail("/", "no stage to run; expected at least one of identify, calibrate, trajectory");
   }
@@ -523,6 +535,7 @@ void checkRecordingNames(const RunConfig& config, const Recording& recording,
   if (config.calibrate) {
     checkTouches(config.calibrate->touches, "/calibrate/touches", recording, problems);
   }
+  if (config.validate) checkTouches(config.validate->touches, "/validate/touches", recording, problems);
   if (config.trajectory && !config.trajectory->swing.empty()) {
     std::vector<std::string> known;
     bool found = false;

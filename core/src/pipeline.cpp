@@ -19,6 +19,7 @@
 #include "kincal/provenance.hpp"
 #include "kincal/saturation.hpp"
 #include "kincal/status.hpp"
+#include "kincal/validate.hpp"
 
 using nlohmann::json;
 
@@ -209,6 +210,7 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
       stage_models.push_back(std::move(m));
     }
   }
+  std::vector<std::string> held_out;  // the validate stage's touches, out of identify and calibrate
   // The recording: only when what it depends on is good, so its errors are not noise.
   if (model_ok && isKnown(known.sensors, config.sensor.plugin)) {
     const auto sensor = registry.createAs<SensorPlugin>(PluginKind::kSensor, config.sensor.plugin);
@@ -216,6 +218,8 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
     try {
       run.recording = sensor->read(run.model, config.sensor.options, "/sensor");
       checkRecordingNames(config, run.recording, problems);
+      if (config.validate && problems.empty())
+        held_out = heldOutTouches(*config.validate, run.recording, config.identify, config.calibrate, problems);
     } catch (const ConfigError& e) {
       // Listed with the others; any other failure to read stands alone.
       problems.push_back(e.what());
@@ -239,19 +243,25 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
                                  ": every touch listed was left out as untrustworthy (see the recording's flags)");
     }
   }
+  const std::vector<Touch> estimation_touches = withoutTouches(run.recording.touches, held_out);
   if (config.identify) {
     IdentifyOptions o = identify_options;
     for (std::size_t k = 0; k < o.stages.size(); ++k) o.stages[k].model = stage_models[k];
-    run.identified = identify(run.model, run.recording.touches, o, *solver);
+    run.identified = identify(run.model, estimation_touches, o, *solver);
     last = &*run.identified;
   }
   if (config.calibrate) {
     const Estimate from = last ? *last : defaultsEstimate(run.model);
     const GyroStream* gyro = run.recording.gyro ? &*run.recording.gyro : nullptr;
     // Zero returns behind saturated rows do not see the posture truly: left to the repair below.
-    run.calibrated = calibrate(run.model, run.recording.touches, from, calibrate_options, *solver, gyro,
+    run.calibrated = calibrate(run.model, estimation_touches, from, calibrate_options, *solver, gyro,
                                gyro ? returnsClearOfSaturation(*gyro) : std::vector<std::pair<long, long>>{});
     last = &*run.calibrated;
+  }
+  if (config.validate && last) {
+    run.validation = validateTouches(run.model, run.recording, held_out, *last,
+                                     run.calibrated ? calibrate_options.noise : identify_options.noise,
+                                     calibrate_options.sensor, run.recording.gyro ? &*run.recording.gyro : nullptr);
   }
   // The swing read again from the gyro stream: with the calibrated sensors (gains, zero posture,
   // biases, tilts) and with its saturated rates repaired (kincal/saturation.hpp).
@@ -428,7 +438,7 @@ void figuresAttributes(const PathFigures& f, const std::string& prefix, ResultGr
 
 }  // namespace
 
-ResultGroup resultTree(const RunResult& run) {
+ResultGroup resultTree(const RunResult& run, const std::string& result_file) {
   ResultGroup root;
   root.attributes["kincal_version"] = ResultValue::text(KINCAL_VERSION);
   root.attributes["schema_version"] = ResultValue::integer(kConfigSchemaVersion);
@@ -619,8 +629,9 @@ ResultGroup resultTree(const RunResult& run) {
     u.datasets["amplitude_alternative"] = ResultValue::vector(sine, "rad/s (first-order slopes + A sin(pi u))");
     u.datasets["peak"] = ResultValue::vector(peak, "rad/s (largest |repaired rate|)");
   }
+  if (run.validation) root.groups["validate"] = validationTree(*run.validation);
   root.groups["status"] = statusTree(assessRun(run));
-  addProvenance(run, root);
+  addProvenance(run, root, result_file);
   return root;
 }
 
@@ -755,6 +766,7 @@ std::string runSummary(const RunResult& run) {
     if (run.saturation_repair) out += repairSummary(*run.saturation_repair, run.model, run.recording);
     for (const auto& flag : t.flags) out += "  WARNING: " + flag + "\n";
   }
+  if (run.validation) out += validationSummary(*run.validation);
   out += format("total %.3f s\n", run.seconds);
   return out;
 }

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cctype>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -9,8 +10,10 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "kincal/lvm.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
+#include "kincal/resolved_config.hpp"
 #include "kincal/sha256.hpp"
 #include "kincal_git.h"
 
@@ -33,6 +36,40 @@ std::string fileSha256(const fs::path& path) {
   return cache[path.string()] = sha256Hex(bytes.str());
 }
 
+/// The file-header fields of a LabVIEW recording (`Date`, `Time`, `Operator`, `Description`,
+/// `Project`) as the reader keeps them (LvmTable::header); empty for other files or when the file
+/// cannot be read now. The reader parses the text up to the first data row (the header alone is
+/// not a table), else the whole file.
+std::map<std::string, std::string> labviewHeader(const std::string& path) {
+  std::map<std::string, std::string> out;
+  std::string ext = fs::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".lvm") return out;
+  LvmTable table;
+  try {
+    std::ifstream in(path, std::ios::binary);
+    std::string text, line;
+    bool columns = false, done = false;
+    while (!done && text.size() < (1u << 20) && std::getline(in, line)) {
+      text += line + "\n";
+      if (columns) done = true;  // the first data row after the column row
+      if (line.rfind("X_Value", 0) == 0) columns = true;
+    }
+    table = done ? parseLvm(text, path) : readLvm(path);
+  } catch (const std::exception&) {
+    try {
+      table = readLvm(path);
+    } catch (const std::exception&) {
+      return out;
+    }
+  }
+  for (const char* tag : {"Date", "Time", "Operator", "Description", "Project"}) {
+    const auto it = table.header.find(tag);
+    if (it != table.header.end()) out[tag] = it->second;
+  }
+  return out;
+}
+
 /// Units of one estimated value by its name (lengths by the model).
 std::string unitsOf(const std::string& name, const ModelDescription& model) {
   if (model.parameterIndex(name) >= 0) return "mm";
@@ -49,11 +86,19 @@ std::string commandLine() {
   std::string out, arg;
   auto flush = [&]() {
     const bool quote = arg.empty() || arg.find_first_of(" \t\"'\\$") != std::string::npos;
-    std::string q = arg;
-    if (quote) {
-      q = "'";
-      for (char c : arg) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-      q += "'";
+    std::string q;
+    if (quote) {  // built by characters: GCC 12's -Wrestrict misreads the assignment of a literal here
+      q.push_back('\'');
+      for (char c : arg) {
+        if (c == '\'') {
+          q.append("'\\''");
+        } else {
+          q.push_back(c);
+        }
+      }
+      q.push_back('\'');
+    } else {
+      q = arg;
     }
     out += (out.empty() ? "" : " ") + q;
     arg.clear();
@@ -85,9 +130,50 @@ ResultGroup processProvenance() {
   return p;
 }
 
-void addProvenance(const RunResult& run, ResultGroup& root) {
+std::string relativeTo(const std::string& path, const std::string& result_file) {
+  std::error_code ec;
+  const fs::path file = fs::absolute(path, ec).lexically_normal();
+  const fs::path folder = fs::absolute(result_file, ec).lexically_normal().parent_path();
+  const fs::path rel = file.lexically_relative(folder);
+  return rel.empty() ? file.string() : rel.string();
+}
+
+void addProvenance(const RunResult& run, ResultGroup& root, const std::string& result_file) {
   ResultGroup& p = root.groups["provenance"] = processProvenance();
   std::error_code ec;
+  // The config as the run resolved it: every key of each stage, defaults filled in (the document
+  // `kincal config --defaults` prints; a config `kincal run` takes, to the same result).
+  p.attributes["config_resolved"] = ResultValue::text(resolvedConfig(run.config, run.config.document).dump(2));
+  if (!run.config_where.empty() && fs::is_regular_file(run.config_where, ec)) {
+    p.attributes["config_file"] = ResultValue::text(fs::absolute(run.config_where, ec).lexically_normal().string());
+    if (!result_file.empty()) p.attributes["config_file_relative"] = ResultValue::text(relativeTo(run.config_where, result_file));
+  }
+  if (!result_file.empty()) {
+    p.attributes["result_file"] = ResultValue::text(fs::absolute(result_file, ec).lexically_normal().string());
+  }
+  // Each recording's LabVIEW file-header fields, one row per file the sensor read ("" where the
+  // file has no such field: session.json, truth.json, CSV).
+  {
+    ResultGroup& r = p.groups["recordings"];
+    std::vector<std::string> files;
+    std::map<std::string, std::vector<std::string>> fields;
+    const char* tags[] = {"Date", "Time", "Operator", "Description", "Project"};
+    for (const auto& f : run.recording.files) {
+      files.push_back(f.path);
+      const std::map<std::string, std::string> header = labviewHeader(f.path);
+      for (const char* tag : tags) {
+        const auto it = header.find(tag);
+        fields[tag].push_back(it == header.end() ? "" : it->second);
+      }
+    }
+    r.datasets["files"] = ResultValue::stringList(files);
+    for (const char* tag : tags) {
+      std::string key = tag;
+      for (char& c : key) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      r.datasets[key] = ResultValue::stringList(fields[tag]);
+    }
+    r.attributes["source"] = ResultValue::text("the LabVIEW file header (Date, Time, Operator, Description, Project) as written");
+  }
   // The plugins the run used, their files and digests.
   {
     std::vector<std::string> kinds, names, files, digests;
@@ -115,12 +201,22 @@ void addProvenance(const RunResult& run, ResultGroup& root) {
     p.datasets["plugins"] = ResultValue::stringList(names);
     p.datasets["plugin_files"] = ResultValue::stringList(files);
     p.datasets["plugin_sha256"] = ResultValue::stringList(digests);
+    if (!result_file.empty()) {
+      std::vector<std::string> relative;
+      for (const auto& f : files) relative.push_back(relativeTo(f, result_file));
+      p.datasets["plugin_files_relative"] = ResultValue::stringList(relative);
+    }
   }
   // Input files: absolute as well as as given.
   if (auto it = root.groups.find("input"); it != root.groups.end()) {
     std::vector<std::string> absolute;
     for (const auto& f : run.recording.files) absolute.push_back(fs::absolute(f.path, ec).lexically_normal().string());
     it->second.datasets["files_absolute"] = ResultValue::stringList(absolute);
+    if (!result_file.empty()) {
+      std::vector<std::string> relative;
+      for (const auto& f : run.recording.files) relative.push_back(relativeTo(f.path, result_file));
+      it->second.datasets["files_relative"] = ResultValue::stringList(relative);
+    }
   }
   // The frame and the units of attributes that are quantities.
   root.attributes["frame"] = ResultValue::text("base frame: the foot/floor frame, z up, +y forward (towards the ball); lengths mm");
@@ -132,7 +228,15 @@ void addProvenance(const RunResult& run, ResultGroup& root) {
                         {"impact_speed_error_mps", "m/s"}, {"miss_error_mm", "mm"}, {"swing_plane_error_deg", "deg"},
                         {"impact_index", "sample, from 0"}, {"top_index", "sample, from 0"}};
     u["/input"] = {{"ball", "mm"}};
-    for (const char* g : {"/identify", "/calibrate"}) u[g] = {{"seconds", "s"}, {"final_cost", "1"}, {"chi2", "1"}};
+    for (const char* g : {"/identify", "/calibrate"}) {
+      u[g] = {{"seconds", "s"}, {"initial_cost", "1"}, {"final_cost", "1"}, {"chi2", "1"}, {"condition", "1"},
+              {"o1", "1"}, {"o3", "1"}, {"sigma2", "1"}};
+    }
+    u["/validate"] = {{"chi2", "1"}, {"dof", "1"}, {"rms_mm", "mm"}, {"warn_sigma", "1 (σ)"}};
+    u["/trajectory/impact_error"] = {{"miss_sigma_mm", "mm"}, {"position_sigma_mm", "mm"}, {"speed_sigma_mps", "m/s"},
+                                     {"path_direction", "1"}, {"across_mahalanobis2", "1"}};
+    u["/trajectory/saturation_repair"] = {{"return_sigma_rad", "rad"}, {"return_window_s", "s"}, {"chi2", "1"},
+                                          {"chi2_dof", "1"}};
     u["/"] = {{"seconds", "s"}};
     root.attributes["attribute_units"] = ResultValue::text(u.dump());
   }

@@ -253,6 +253,7 @@ RunQuality assessRun(const RunResult& run, const QualityRules& rules) {
     }
     q.stages.push_back(std::move(s));
   }
+  if (run.validation) q.stages.push_back(assessValidation(*run.validation, rules));
   for (const auto& s : q.stages) q.status = worse(q.status, s.status);
   return q;
 }

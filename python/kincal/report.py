@@ -233,6 +233,38 @@ def residuals_figure(figs: Figures, r: Result) -> Optional[str]:
     return figs.figure(fig, "residuals", "Residual of each touch, identify beside calibrate")
 
 
+def validation_figure(figs: Figures, r: Result) -> Optional[str]:
+    """The held-out touches: each residual's components ± their predicted 1σ (mm), and the
+    normalised residuals against the ±3σ band of the warning."""
+    if "validate" not in r or "residuals" not in r["validate"]:
+        return None
+    v = r["validate"]
+    ids = list(v["touch_ids"])
+    res, sig, z = _m(v["residuals"]), _m(v["sigma"]), _m(v["normalised"])
+    if res.size == 0:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+    x = np.arange(len(ids), dtype=float)
+    colours = ("#c62828", "#2e7d32", "#1565c0")
+    for k, axis in enumerate("xyz"):
+        axes[0].errorbar(x + (k - 1) * 0.22, res[:, k], yerr=sig[:, k], fmt="o", ms=3, lw=1, capsize=2,
+                         color=colours[k], label=f"{axis} ± 1σ")
+        axes[1].plot(x + (k - 1) * 0.22, z[:, k], "o", ms=4, color=colours[k], label=axis)
+    axes[0].axhline(0, color="#555", lw=0.8)
+    axes[0].set_ylabel("residual (mm)")
+    axes[0].set_title("residual ± its predicted 1σ")
+    axes[1].axhspan(-3, 3, color="#e8f5e9", zorder=0)
+    for y in (-3, 3):
+        axes[1].axhline(y, color="#c62828", lw=0.8, ls="--")
+    axes[1].set_ylabel("normalised residual (σ)")
+    axes[1].set_title("normalised (N(0, 1) when the σ are right); ±3σ dashed")
+    for ax in axes:
+        ax.set_xticks(x)
+        ax.set_xticklabels(ids, fontsize=7)
+        ax.legend(fontsize=6, loc="best")
+    return figs.figure(fig, "validation", "Held-out touches predicted with the final estimate: residuals and their σ")
+
+
 def estimates_figure(figs: Figures, r: Result) -> Optional[str]:
     stages = [s for s in ("identify", "calibrate") if s in r]
     if not stages:
@@ -405,6 +437,18 @@ def result_page(path: str) -> str:
         parts.append(f"<h3>{s} ({html.escape(str(g.attrs.get('solver', '')))}, "
                      f"{'converged' if g.attrs.get('converged') else 'NOT converged'}, χ² {_fmt(g.attrs.get('chi2'))})</h3>")
         parts.append(_table(["name", "value", "1σ", "units", "truth"], rows, text_cols=(0, 3)))
+    out = validation_figure(figs, r)
+    if out:
+        v = r["validate"]
+        parts.append("<h2>Held-out validation</h2>")
+        parts.append(f"<p>{len(v['touch_ids'])} touches that neither identify nor calibrate used, predicted with "
+                     f"{html.escape(str(v.attrs.get('estimate', '')))}: residual RMS {_fmt(v.attrs.get('rms_mm'))} mm, "
+                     f"χ² {_fmt(v.attrs.get('chi2'))} for {v.attrs.get('dof', '')} degrees of freedom.</p>")
+        parts.append(out)
+        sig_eq, chi2, norm = _m(v["sigma_equivalent"]), _m(v["chi2"]), _m(v["residual_norm"])
+        rows = [[t, _fmt(norm[i]), _fmt(chi2[i]), _fmt(sig_eq[i]), "beyond 3σ" if sig_eq[i] > 3 else ""]
+                for i, t in enumerate(v["touch_ids"])]
+        parts.append(_table(["touch", "|residual| (mm)", "χ² (3 dof)", "σ", ""], rows, text_cols=(0, 4)))
     flags = list(inp.get("flags", [])) + list(tr.get("flags", []) if tr is not None else [])
     if flags:
         parts.append("<h2>Flags</h2><ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in flags) + "</ul>")

@@ -120,7 +120,8 @@ check(rc == 0 and f"status: {status} ({stage_list})" in so and "calibrate: chi2 
 # --- s01: analog gyros saturate before impact: failed ------------------------------------------
 s01 = os.path.join(TMP, "s01.h5")
 rc, so, se = run("run", "configs/demo.json", "--set", "/sensor/session=data/samples/s01/session.json", "-o", s01)
-check(rc == 0, f"s01 run: {rc} {se}")
+check(rc == 4 and "kincal run: the run's quality status is failed (the result is written); --fail-on failed" in se,
+      f"s01 run: {rc} {se}")
 status, reasons = check_status_against_rules(s01, "s01")
 check(status == "failed" and "FAILED trajectory: " in so, f"s01 status {status}: {so[-800:]}")
 rc, so, se = run("inspect", s01)

@@ -1,6 +1,6 @@
 /// @file
 /// The run config (docs/pipeline.md): one JSON document with `schema_version`, `plugin_dirs`,
-/// `model`, `sensor`, `solver`, `identify`, `calibrate`, `trajectory`, `output`. Parsing collects
+/// `model`, `sensor`, `solver`, `identify`, `calibrate`, `trajectory`, `validate`, `output`. Parsing collects
 /// every problem (each starting with its JSON pointer) instead of stopping at the first; the
 /// caller throws them together as one ConfigError.
 #pragma once
@@ -15,6 +15,7 @@
 #include "kincal/recording.hpp"
 #include "kincal/stages.hpp"
 #include "kincal/trajectory.hpp"
+#include "kincal/validate.hpp"
 
 namespace kincal {
 
@@ -37,6 +38,7 @@ struct RunConfig {
   std::optional<IdentifyOptions> identify;
   std::optional<CalibrateOptions> calibrate;
   std::optional<TrajectoryOptions> trajectory;
+  std::optional<ValidateOptions> validate;  ///< held-out touches (kincal/validate.hpp)
   std::string output;                    ///< result file; "" when not given
   nlohmann::json document;               ///< the whole document (after overrides)
 };

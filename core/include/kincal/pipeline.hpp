@@ -16,6 +16,7 @@
 #include "kincal/impact_error.hpp"
 #include "kincal/saturation.hpp"
 #include "kincal/trajectory.hpp"
+#include "kincal/validate.hpp"
 
 namespace kincal {
 
@@ -35,6 +36,8 @@ struct RunResult {
   /// The saturation repair of the trajectory's swing (kincal/saturation.hpp), when it had
   /// saturated samples (repaired or not: `repaired`, `reason`).
   std::optional<SaturationRepair> saturation_repair;
+  /// The held-out touches predicted with the final estimate (kincal/validate.hpp), when asked.
+  std::optional<Validation> validation;
   double seconds = 0.0;         ///< wall time of the run
 
   /// True when every solve converged.
@@ -49,8 +52,9 @@ struct RunResult {
 /// InputError, IoError, PluginError, IdentifiabilityError. Not converged is in the result.
 RunResult runPipeline(const nlohmann::json& doc, const std::string& where, PluginRegistry& registry);
 
-/// The result tree of a run, in the layout of docs/pipeline.md.
-ResultGroup resultTree(const RunResult& run);
+/// The result tree of a run, in the layout of docs/pipeline.md; `result_file`, where it will be
+/// written, gives the paths relative to it in the provenance.
+ResultGroup resultTree(const RunResult& run, const std::string& result_file = "");
 
 /// The short summary `kincal run` prints (lengths ± 1σ with truth and error, miss, impact speed,
 /// solve times).

@@ -5,14 +5,21 @@
 /// labels of matrices (docs/pipeline.md, "Provenance").
 #pragma once
 
+#include <string>
+
 #include "kincal/results.hpp"
 
 namespace kincal {
 
 struct RunResult;
 
-/// Adds `/provenance` and the units and labels beside the datasets of `root` (the tree of `run`).
-void addProvenance(const RunResult& run, ResultGroup& root);
+/// Adds `/provenance` and the units and labels beside the datasets of `root` (the tree of `run`):
+/// the resolved config, the recordings' LabVIEW header fields, and, when `result_file` (where the
+/// tree will be written) is given, the input, plugin and config paths relative to its folder.
+void addProvenance(const RunResult& run, ResultGroup& root, const std::string& result_file = "");
+
+/// `path` relative to the folder of `result_file` (lexically, both made absolute first).
+std::string relativeTo(const std::string& path, const std::string& result_file);
 
 /// `/provenance` without a run: command line, host, git commit and dirty flag, library versions,
 /// working directory (what a batch summary carries).

@@ -95,7 +95,10 @@ struct CompareOptions {
     std::vector<std::string> ignore = {"created_utc", "seconds", "kincal_version",
                                      // the provenance of the machine and the build (docs/pipeline.md)
                                      "command_line", "host", "git_commit", "git_dirty", "library_versions",
-                                     "working_directory", "plugin_files", "plugin_sha256", "files_absolute"};
+                                     "working_directory", "plugin_files", "plugin_sha256", "files_absolute",
+                                     // paths relative to where the result was written, and where
+                                     "files_relative", "plugin_files_relative", "config_file",
+                                     "config_file_relative", "result_file"};
   /// Path patterns (globs as in Tolerance): when not empty, only matching objects are compared.
   std::vector<std::string> only;
   /// Path patterns left out (a group that matches is left out whole).

@@ -200,7 +200,7 @@ int batchCommand(const Args& args) {
         const fs::path result_path = out_dir / result;
         if (!result_path.parent_path().empty()) fs::create_directories(result_path.parent_path());
         // --resume: a result without a complete row is what a killed run left; it is replaced.
-        writeResultFile(result_path.string(), resultTree(run), force || resume);
+        writeResultFile(result_path.string(), resultTree(run, result_path.string()), force || resume);
         row.result = result;
         row.status = run.converged() ? "ok" : "not converged";
         const auto lengths = run.finalLengths();

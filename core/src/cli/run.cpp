@@ -16,6 +16,8 @@
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
+#include "kincal/status.hpp"
+#include "kincal/validate.hpp"
 #include "quality_cli.hpp"
 
 namespace po = boost::program_options;
@@ -30,24 +32,32 @@ json loadRunConfig(const std::string& path, const std::vector<std::string>& sets
   return doc;
 }
 
+/// `run`: the run completed and its result is written, but its quality status reached `--fail-on`
+/// (by default: failed).
+constexpr int kExitQuality = 4;
+
 int runCommand(const Args& args) {
   po::options_description desc("options");
   desc.add_options()("config", po::value<std::string>(), "run config (JSON)")(
       "output,o", po::value<std::string>(), "result file (HDF5); default: the config's output")(
       "set", po::value<std::vector<std::string>>(), "override /json/pointer=VALUE (VALUE as JSON, else a string)")(
-      "force", "overwrite an existing result file")("quiet,q", "print nothing on success");
+      "force", "overwrite an existing result file")("quiet,q", "print nothing on success")(
+      "fail-on", po::value<std::string>()->default_value("failed"),
+      "exit 4 when the run's quality status reaches this level: none, warning, failed (the result is written either way)");
   po::positional_options_description positional;
   positional.add("config", 1);
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    printCommandHelp(std::cout, "kincal run CONFIG [-o OUT.h5] [--set /json/pointer=VALUE]... [--force] [-q]",
+    printCommandHelp(std::cout, "kincal run CONFIG [-o OUT.h5] [--set /json/pointer=VALUE]... [--force] [-q] [--fail-on none|warning|failed]",
                      "Runs one config through the pipeline on one session: identify, calibrate, trajectory (each stage optional), and writes the result file (HDF5: to OUT.h5.tmp, renamed on success; an existing file only with --force; a failed run leaves no file). Prints the lengths ± 1σ (with truth and error when known), the miss at the ball, the impact speed, the swing plane and the solve times; -q prints nothing on success. --set changes one key of the config (VALUE as JSON, else a string).",
                      "kincal run configs/demo.json -o results/demo.h5 --set /solver/plugin=nlopt_simplex",
-                     "0 done; 2 bad usage or input (the message names the JSON pointer, file or line); 3 not identifiable or not converged", desc);
+                     "0 done (status ok or warning); 2 bad usage or input (the message names the JSON pointer, file or line); 3 not identifiable or not converged; 4 done and written, but the quality status reached --fail-on (default failed; docs/quality.md)", desc);
     return kExitOk;
   }
   if (!vm.count("config")) throw UsageError{"CONFIG is required"};
+  const std::string fail_on = vm["fail-on"].as<std::string>();
+  checkFailOn(fail_on);
   const std::string config_path = vm["config"].as<std::string>();
   const json doc =
       loadRunConfig(config_path, vm.count("set") ? vm["set"].as<std::vector<std::string>>() : std::vector<std::string>{});
@@ -68,7 +78,7 @@ int runCommand(const Args& args) {
   PluginRegistry registry(PluginRegistry::Loading::kOnDemand);  // the config's plugins alone
   registry.scanDefault();
   const RunResult run = runPipeline(doc, config_path, registry);
-  if (out) writeResultFile(*out, resultTree(run));
+  if (out) writeResultFile(*out, resultTree(run, output));
   if (!vm.count("quiet")) {
     std::cout << runSummary(run);
     if (!output.empty()) std::cout << "wrote " << output << "\n";
@@ -77,6 +87,13 @@ int runCommand(const Args& args) {
   if (!run.converged()) {
     std::cerr << "kincal run: a solve did not converge\n";
     return kExitNotIdentifiable;
+  }
+  const Quality status = assessRun(run).status;
+  Quality limit = Quality::kFailed;
+  if (fail_on != "none" && qualityFromString(fail_on, limit) && status >= limit) {
+    std::cerr << "kincal run: the run's quality status is " << toString(status)
+              << (output.empty() ? "" : " (the result is written)") << "; --fail-on " << fail_on << "\n";
+    return kExitQuality;
   }
   return kExitOk;
 }
@@ -131,16 +148,40 @@ int inspectCommand(const Args& args) {
     const ResultValue* sigma = root.dataset(g + "/sigma");
     const ResultValue* truth = root.dataset(g + "/truth");
     const ResultValue* at_bound = root.dataset(g + "/at_bound");
+    const ResultValue* units = root.dataset(g + "/units");
     if (!names || !values || !sigma) continue;
+    double worst_z = 0.0;
+    int compared = 0;
     for (std::size_t i = 0; i < names->strings.size(); ++i) {
-      std::string line = format("  %-24s %12.4f ± %-9.4f", names->strings[i].c_str(), values->numbers[i], sigma->numbers[i]);
+      const std::string unit = units && i < units->strings.size() && units->strings[i] != "1" ? units->strings[i] : "";
+      std::string line = format("  %-24s %12.4f ± %-9.4f %-5s", names->strings[i].c_str(), values->numbers[i],
+                                sigma->numbers[i], unit.c_str());
       if (truth && std::isfinite(truth->numbers[i])) {
         line += format("   truth %12.4f   error %+.4f", truth->numbers[i], values->numbers[i] - truth->numbers[i]);
+        if (sigma->numbers[i] > 0 && std::isfinite(sigma->numbers[i])) {
+          worst_z = std::max(worst_z, std::abs(values->numbers[i] - truth->numbers[i]) / sigma->numbers[i]);
+          ++compared;
+        }
       }
       if (at_bound && i < at_bound->numbers.size() && at_bound->numbers[i] != 0) {
         line += at_bound->numbers[i] < 0 ? "   AT BOUND (lower; σ not valid)" : "   AT BOUND (upper; σ not valid)";
       }
       std::cout << line << "\n";
+    }
+    if (compared > 0) {
+      std::cout << format("  against the truth: largest error %.2f σ: %s\n", worst_z,
+                          worst_z <= 3.0 ? "consistent (every error within 3 σ)" : "NOT consistent (an error beyond 3 σ)");
+    }
+  }
+  if (const ResultValue* ids = root.dataset("/validate/touch_ids")) {
+    const ResultValue* norm = root.dataset("/validate/residual_norm");
+    const ResultValue* sig = root.dataset("/validate/sigma_equivalent");
+    std::cout << "validate: " << ids->strings.size() << " held-out touches, predicted with " << attr("/validate", "estimate")
+              << "; residual RMS " << attr("/validate", "rms_mm") << " mm, chi2 " << attr("/validate", "chi2") << " for "
+              << attr("/validate", "dof") << " degrees of freedom\n";
+    for (std::size_t i = 0; norm && sig && i < ids->strings.size() && i < norm->numbers.size() && i < sig->numbers.size(); ++i) {
+      std::cout << format("  %-6s residual %8.2f mm   %5.2f σ%s\n", ids->strings[i].c_str(), norm->numbers[i], sig->numbers[i],
+                          sig->numbers[i] > kValidateSigma ? "   BEYOND 3 σ" : "");
     }
   }
   if (root.group("/trajectory")) {
