@@ -87,7 +87,8 @@ TEST_CASE("other models: dh4 reads back to the truth; dh12 needs its backswing s
   cfg["model"] = "dh12";
   CHECK_THROWS_WITH_AS(test::sensor("virtual_subject")->simulate(dh12, cfg, "c: /subjects/0"),
                        "c: /subjects/0/swing/backswing_rad: missing: model \"dh12\" has no default backswing (defaults "
-                       "exist for dh6 and dh4); give one displacement per joint (rad)",
+                       "exist for dh6 and dh4, and for a model that supplies simulation.backswing_rad); give one "
+                       "displacement per joint (rad)",
                        ConfigError);
 }
 

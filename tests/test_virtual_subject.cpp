@@ -556,8 +556,9 @@ TEST_CASE("the new options' bad values are errors naming their JSON pointer") {
   cfg["touches"] = json::array();
   cfg["swing"] = {{"follow_through", "full"}};
   CHECK_THROWS_WITH_AS(sim->simulate(builtin::dh12(), cfg, "c: /subjects/0"),
-                       "c: /subjects/0/swing/follow_through: \"full\" is defined for dh6 and dh4 only; give {\"scale\", "
-                       "\"extra_rad\", \"duration_s\"} for model \"dh12\"",
+                       "c: /subjects/0/swing/follow_through: \"full\" is defined for dh6 and dh4 and for a model that "
+                       "supplies simulation.follow_through_rad; give {\"scale\", \"extra_rad\", \"duration_s\"} for "
+                       "model \"dh12\"",
                        ConfigError);
 }
 

@@ -180,10 +180,16 @@ void readPrior(Reader& r, const json& j, const std::string& ptr, PriorOptions& p
   const json& p = j["prior"];
   if (!r.object(p, at, {"enabled", "stature_mm", "club_mm", "sigma_scale"})) return;
   prior.enabled = r.boolean(p, at, "enabled", true);
-  prior.stature_mm = r.number(p, at, "stature_mm", prior.stature_mm);
+  // A number is the stature (mm); "session" or no stature_mm: the session's subject_info.stature_mm.
+  prior.stature_from_session = !p.contains("stature_mm") || (p["stature_mm"].is_string() && p["stature_mm"] == "session");
+  if (p.contains("stature_mm") && p["stature_mm"].is_string() && !prior.stature_from_session) {
+    r.fail(at + "/stature_mm", "expected a stature in mm (1000..2500) or \"session\" (the session's "
+                               "subject_info.stature_mm), got " + p["stature_mm"].dump());
+  }
+  if (!prior.stature_from_session) prior.stature_mm = r.number(p, at, "stature_mm", prior.stature_mm);
   prior.club_mm = r.quantity(p, at, "club_mm", kPositionMm, prior.club_mm);
   prior.sigma_scale = r.number(p, at, "sigma_scale", prior.sigma_scale);
-  if (prior.enabled && !(prior.stature_mm >= 1000 && prior.stature_mm <= 2500)) {
+  if (prior.enabled && !prior.stature_from_session && !(prior.stature_mm >= 1000 && prior.stature_mm <= 2500)) {
     r.fail(at + "/stature_mm", format("expected 1000..2500 mm, got %g", prior.stature_mm));
   }
   if (!(prior.sigma_scale > 0)) r.fail(at + "/sigma_scale", "expected a number > 0");

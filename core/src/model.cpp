@@ -45,6 +45,23 @@ int ModelDescription::parameterIndex(const std::string& name_or_alias) const {
   return -1;
 }
 
+LinearLength ModelDescription::length(const std::string& parameter) const { return length({{parameter, 1.0}}); }
+
+LinearLength ModelDescription::length(std::initializer_list<std::pair<std::string, double>> terms,
+                                      double constant_mm) const {
+  LinearLength out;
+  out.constant_mm = constant_mm;
+  for (const auto& [parameter, coefficient] : terms) {
+    const int index = parameterIndex(parameter);
+    if (index < 0) {
+      throw ConfigError("model \"" + name + "\": a length names the unknown parameter \"" + parameter +
+                        "\"; known: " + parameterList());
+    }
+    out.terms.emplace_back(index, coefficient);
+  }
+  return out;
+}
+
 std::string ModelDescription::parameterList() const {
   std::string out;
   for (const auto& p : parameters) {
@@ -125,6 +142,19 @@ std::vector<std::string> ModelDescription::problems() const {
   }
   if (!start_posture.empty() && static_cast<int>(start_posture.size()) != dof()) {
     problems.push_back(format("/start_posture: expected %d values, got %zu", dof(), start_posture.size()));
+  }
+  const std::pair<const char*, const std::vector<double>*> simulated[] = {
+      {"backswing_rad", &simulation.backswing_rad},
+      {"address_rad", &simulation.address_rad},
+      {"follow_through_rad", &simulation.follow_through_rad}};
+  for (const auto& [key, values] : simulated) {
+    if (!values->empty() && static_cast<int>(values->size()) != dof()) {
+      problems.push_back(format("/simulation/%s: expected %d values (one per joint, rad), got %zu", key, dof(),
+                                values->size()));
+    }
+    for (std::size_t k = 0; k < values->size(); ++k) {
+      if (!std::isfinite((*values)[k])) problems.push_back(format("/simulation/%s/%zu: not finite", key, k));
+    }
   }
   return problems;
 }
@@ -301,7 +331,7 @@ ModelDescription modelDescriptionFromJson(const json& j, const std::string& wher
   ModelDescription model;
   Reader r(where);
   if (!j.is_object()) throw ConfigError(where + ": expected a model description object, got " + j.dump());
-  r.unknownKeys(j, "", {"name", "version", "summary", "parameters", "joints", "tool", "gyros", "start_posture"});
+  r.unknownKeys(j, "", {"name", "version", "summary", "parameters", "joints", "tool", "gyros", "start_posture", "simulation"});
   model.name = r.string(j, "", "name", true);
   model.version = j.contains("version") ? r.string(j, "", "version", false) : "1.0.0";
   model.summary = r.string(j, "", "summary", false);
@@ -419,6 +449,32 @@ ModelDescription modelDescriptionFromJson(const json& j, const std::string& wher
       }
     }
   }
+  if (j.contains("simulation")) {
+    // Defaults for simulating a subject on this model: lists of angles, one per joint.
+    const json& sim = j["simulation"];
+    if (!sim.is_object()) {
+      r.problems.push_back("/simulation: expected an object {backswing_rad, address_rad, follow_through_rad}");
+    } else {
+      r.unknownKeys(sim, "/simulation", {"backswing_rad", "address_rad", "follow_through_rad"});
+      const std::pair<const char*, std::vector<double>*> lists[] = {
+          {"backswing_rad", &model.simulation.backswing_rad},
+          {"address_rad", &model.simulation.address_rad},
+          {"follow_through_rad", &model.simulation.follow_through_rad}};
+      for (const auto& [key, out] : lists) {
+        if (!sim.contains(key)) continue;
+        const std::string at = std::string("/simulation/") + key;
+        if (!sim[key].is_array()) {
+          r.problems.push_back(at + ": expected an array of angles, one per joint");
+          continue;
+        }
+        for (std::size_t k = 0; k < sim[key].size(); ++k) {
+          double v = 0;
+          if (!parseAngle(sim[key][k], v)) r.problems.push_back(format("%s/%zu: expected an angle", at.c_str(), k));
+          out->push_back(v);
+        }
+      }
+    }
+  }
   // Consistency problems too, in one list. Fields that failed to parse hold valid fallbacks, so
   // they add no spurious follow-ups.
   for (auto& p : model.problems()) r.problems.push_back(std::move(p));
@@ -457,6 +513,13 @@ nlohmann::json modelDescriptionToJson(const ModelDescription& model) {
     j["gyros"].push_back({{"name", g.name}, {"link", g.link}, {"axis", {g.axis.x(), g.axis.y(), g.axis.z()}}});
   }
   if (!model.start_posture.empty()) j["start_posture"] = model.start_posture;
+  if (!model.simulation.empty()) {
+    json sim = json::object();
+    if (!model.simulation.backswing_rad.empty()) sim["backswing_rad"] = model.simulation.backswing_rad;
+    if (!model.simulation.address_rad.empty()) sim["address_rad"] = model.simulation.address_rad;
+    if (!model.simulation.follow_through_rad.empty()) sim["follow_through_rad"] = model.simulation.follow_through_rad;
+    j["simulation"] = sim;
+  }
   return j;
 }
 

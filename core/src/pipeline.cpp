@@ -15,6 +15,7 @@
 #include "kincal/model_plugin.hpp"
 #include "kincal/sensor_plugin.hpp"
 #include "kincal/solver_plugin.hpp"
+#include "kincal/session.hpp"
 #include "kincal/stages.hpp"
 #include "kincal/provenance.hpp"
 #include "kincal/saturation.hpp"
@@ -220,6 +221,13 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
       checkRecordingNames(config, run.recording, problems);
       if (config.validate && problems.empty())
         held_out = heldOutTouches(*config.validate, run.recording, config.identify, config.calibrate, problems);
+      // The prior's stature from the session when the config asks for it ("session", or none given).
+      if (run.config.identify && run.config.identify->prior.enabled && run.config.identify->prior.stature_from_session) {
+        run.config.identify->prior.stature_mm = sessionStature(run.recording, "/identify/prior/stature_mm");
+      }
+      if (run.config.calibrate && run.config.calibrate->prior.enabled && run.config.calibrate->prior.stature_from_session) {
+        run.config.calibrate->prior.stature_mm = sessionStature(run.recording, "/calibrate/prior/stature_mm");
+      }
     } catch (const ConfigError& e) {
       // Listed with the others; any other failure to read stands alone.
       problems.push_back(e.what());
@@ -463,6 +471,20 @@ ResultGroup resultTree(const RunResult& run, const std::string& result_file) {
   input.datasets["joint_names"] = ResultValue::stringList(rec.joint_names);
   input.datasets["flags"] = ResultValue::stringList(rec.flags);
   if (rec.ball_mm) input.attributes["ball"] = ResultValue::vector3(*rec.ball_mm, "mm");
+  if (rec.subject_info) {
+    // The session's subject_info: scalar datasets with their units, the handedness as an attribute.
+    ResultGroup& si = input.groups["subject_info"];
+    auto scalar = [&si](const char* name, const std::optional<double>& v, const char* units) {
+      if (!v) return;
+      ResultValue value = ResultValue::number(*v);
+      value.units = units;
+      si.datasets[name] = value;
+    };
+    scalar("stature", rec.subject_info->stature_mm, "mm");
+    scalar("body_mass", rec.subject_info->body_mass_kg, "kg");
+    scalar("club_length", rec.subject_info->club_length_mm, "mm");
+    if (!rec.subject_info->handedness.empty()) si.attributes["handedness"] = ResultValue::text(rec.subject_info->handedness);
+  }
   {
     ResultGroup& t = input.groups["touches"];
     const auto n = static_cast<Eigen::Index>(rec.touches.size());
@@ -527,6 +549,16 @@ ResultGroup resultTree(const RunResult& run, const std::string& result_file) {
   }
   if (run.identified) root.groups["identify"] = estimateTree(*run.identified, rec.truth, run.model, run.solver_version);
   if (run.calibrated) root.groups["calibrate"] = estimateTree(*run.calibrated, rec.truth, run.model, run.solver_version);
+  // The anthropometric prior's stature as used, and where it came from ("session" or "config").
+  auto prior = [&root](const char* stage, const PriorOptions& p) {
+    if (!p.enabled || !root.groups.count(stage)) return;
+    ResultValue value = ResultValue::number(p.stature_mm);
+    value.units = "mm";
+    root.groups[stage].datasets["prior_stature"] = value;
+    root.groups[stage].attributes["prior_stature_from"] = ResultValue::text(p.stature_from_session ? "session" : "config");
+  };
+  if (run.config.identify) prior("identify", run.config.identify->prior);
+  if (run.config.calibrate) prior("calibrate", run.config.calibrate->prior);
   if (run.trajectory) {
     const Trajectory& tr = *run.trajectory;
     ResultGroup& g = root.groups["trajectory"];
@@ -730,8 +762,20 @@ std::string runSummary(const RunResult& run) {
   out += format("session %s (subject %s), model %s, sensor %s, solver %s\n", run.recording.session.c_str(),
                 run.recording.subject.c_str(), run.model.name.c_str(), run.config.sensor.plugin.c_str(),
                 run.config.solver.plugin.empty() ? "-" : run.config.solver.plugin.c_str());
-  if (run.identified) estimateSummary(*run.identified, run.recording.truth, run.model, out);
-  if (run.calibrated) estimateSummary(*run.calibrated, run.recording.truth, run.model, out);
+  auto prior = [&out](const PriorOptions& p) {
+    if (p.enabled) {
+      out += format("  anthropometric prior at stature %.1f mm (%s)\n", p.stature_mm,
+                    p.stature_from_session ? "the session's subject_info" : "the config's");
+    }
+  };
+  if (run.identified) {
+    estimateSummary(*run.identified, run.recording.truth, run.model, out);
+    if (run.config.identify) prior(run.config.identify->prior);
+  }
+  if (run.calibrated) {
+    estimateSummary(*run.calibrated, run.recording.truth, run.model, out);
+    if (run.config.calibrate) prior(run.config.calibrate->prior);
+  }
   if (run.trajectory) {
     const Trajectory& t = *run.trajectory;
     const PathFigures& f = t.figures;

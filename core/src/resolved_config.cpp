@@ -11,7 +11,8 @@ namespace {
 const char* lossName(LossKind k) { return k == LossKind::kHuber ? "huber" : k == LossKind::kCauchy ? "cauchy" : "none"; }
 
 ojson priorJson(const PriorOptions& p) {
-  return {{"enabled", p.enabled}, {"stature_mm", p.stature_mm}, {"club_mm", p.club_mm}, {"sigma_scale", p.sigma_scale}};
+  const ojson stature = p.stature_from_session ? ojson("session") : ojson(p.stature_mm);
+  return {{"enabled", p.enabled}, {"stature_mm", stature}, {"club_mm", p.club_mm}, {"sigma_scale", p.sigma_scale}};
 }
 
 ojson noiseJson(const NoiseModel& n) {

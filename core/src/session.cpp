@@ -177,7 +177,7 @@ Session sessionFromJson(const json& j, const std::string& where) {
   r.object(j, "",
            {"schema_version", "subject", "model", "profile", "files", "sample_rate_hz", "channels", "marker_channel",
             "ignore_channels", "zero_posture", "touches", "swings", "ball_mm", "stillness", "replay", "truth", "notes",
-            "zero_returns"},
+            "zero_returns", "subject_info"},
            {"schema_version", "subject", "model", "files", "sample_rate_hz", "channels", "zero_posture", "touches"});
   Session s;
   const long long version = r.integer(j["schema_version"], "/schema_version", std::numeric_limits<long long>::min(),
@@ -381,7 +381,39 @@ Session sessionFromJson(const json& j, const std::string& where) {
       s.zero_returns.push_back(w);
     }
   }
+  if (j.contains("subject_info")) {
+    const json& si = j["subject_info"];
+    const std::string p = "/subject_info";
+    r.object(si, p, {"stature_mm", "body_mass_kg", "handedness", "club_length_mm"}, {});
+    SubjectInfo info;
+    if (si.contains("stature_mm")) {
+      info.stature_mm = r.quantity(si["stature_mm"], p + "/stature_mm", Quantity{kMinStatureMm, kMaxStatureMm, "mm"});
+    }
+    if (si.contains("body_mass_kg")) {
+      info.body_mass_kg = r.quantity(si["body_mass_kg"], p + "/body_mass_kg", Quantity{kMinBodyMassKg, kMaxBodyMassKg, "kg"});
+    }
+    if (si.contains("handedness")) {
+      info.handedness = r.string(si["handedness"], p + "/handedness");
+      if (info.handedness != "right" && info.handedness != "left") {
+        r.fail(p + "/handedness", "expected \"right\" or \"left\", got \"" + info.handedness + "\"");
+      }
+    }
+    if (si.contains("club_length_mm")) {
+      info.club_length_mm =
+          r.quantity(si["club_length_mm"], p + "/club_length_mm", Quantity{kMinClubLengthMm, kMaxClubLengthMm, "mm"});
+    }
+    s.subject_info = info;
+  }
   return s;
+}
+
+double sessionStature(const Recording& recording, const std::string& pointer) {
+  if (!recording.subject_info || !recording.subject_info->stature_mm) {
+    throw ConfigError(recording.session + ": /subject_info/stature_mm: missing (the prior's stature comes from the "
+                      "session: " + pointer + " is \"session\" or not given; hint: add \"subject_info\": "
+                      "{\"stature_mm\": ...} to the session, or give the stature in mm in the config)");
+  }
+  return *recording.subject_info->stature_mm;
 }
 
 void checkWindowsInRecording(const Session& session, double first_t_s, double last_t_s, const std::string& where) {
@@ -452,6 +484,14 @@ json sessionToJson(const Session& s) {
   if (!s.zero_returns.empty()) {
     j["zero_returns"] = json::array();
     for (const auto& w : s.zero_returns) j["zero_returns"].push_back(windowJson(w));
+  }
+  if (s.subject_info) {
+    json si = json::object();
+    if (s.subject_info->stature_mm) si["stature_mm"] = *s.subject_info->stature_mm;
+    if (s.subject_info->body_mass_kg) si["body_mass_kg"] = *s.subject_info->body_mass_kg;
+    if (!s.subject_info->handedness.empty()) si["handedness"] = s.subject_info->handedness;
+    if (s.subject_info->club_length_mm) si["club_length_mm"] = *s.subject_info->club_length_mm;
+    j["subject_info"] = si;
   }
   return j;
 }

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the build into a temporary prefix, builds the examples (elbow_model, gauss_newton_solver,
 # touch_file_sensor) out of tree against it with find_package(kincal), and checks that the installed
-# kincal loads the shipped plugins and the example plugins, and runs a config through them. Usage: test_install.sh SOURCE_DIR BUILD_DIR
+# kincal loads the shipped plugins and the example plugins, simulates a subject on the example model
+# with the model's own simulation defaults, and runs configs through them. Usage: test_install.sh SOURCE_DIR BUILD_DIR
 set -euo pipefail
 src=$1
 build=$2
@@ -28,6 +29,27 @@ if ! grep -q '"end":{"position":\[330.0,340.0,0.0\]' <<<"$out"; then
   echo "FAIL: elbow fk: $out"; fail=1
 fi
 test -f "$work/prefix/include/kincal/chain.hpp" || { echo "FAIL: headers not installed"; fail=1; }
+# The example model supplies its simulation defaults (address posture, backswing), so a simulate
+# config only names it; the simulated session is then read by the installed gyro_adc and the
+# example's two lengths identified from four touches in its plane.
+cat >"$work/simulate.json" <<JSON
+{"sensor": {"plugin": "virtual_subject"},
+ "subjects": [{"id": "e01", "model": "elbow", "seed": 7, "profile": "ideal", "touches": [
+   {"id": "T1", "position_mm": [500, 300, 0], "time": "marker"}, {"id": "T2", "position_mm": [300, 450, 0], "time": "marker"},
+   {"id": "T3", "position_mm": [600, 100, 0], "time": "marker"}, {"id": "T4", "position_mm": [150, 550, 0], "time": "marker"}],
+   "swing": {"impact_speed_mps": 20}}]}
+JSON
+out=$(KINCAL_PLUGIN_PATH="$work/example" "$kincal" simulate "$work/simulate.json" -o "$work/elbow_data" 2>&1) || {
+  echo "FAIL: simulate with the elbow model's defaults: $out"; fail=1; }
+grep -q "^e01: profile ideal, .* 4 touches, impact 20.0 m/s" <<<"$out" || { echo "FAIL: elbow simulate: $out"; fail=1; }
+cat >"$work/elbow_run.json" <<JSON
+{"model": {"plugin": "elbow"}, "sensor": {"plugin": "gyro_adc", "session": "$work/elbow_data/e01/session.json"},
+ "solver": {"plugin": "ceres_lm"}, "identify": {"touches": ["T1", "T2", "T3", "T4"]}}
+JSON
+out=$(KINCAL_PLUGIN_PATH="$work/example" "$kincal" run "$work/elbow_run.json" -o "$work/elbow.h5" 2>&1) || {
+  echo "FAIL: run on the simulated elbow session: $out"; fail=1; }
+grep -Eq "upper_arm +(329\.9|330\.0)[0-9]* ±" <<<"$out" && grep -Eq "forearm +(339\.9|340\.0)[0-9]* ±" <<<"$out" || {
+  echo "FAIL: elbow lengths: $out"; fail=1; }
 # A solver and a sensor plugin built out of tree the same way, then one run through both: the
 # touch file's touches (made with the dh6 defaults) identified by the example Gauss-Newton solver.
 for example in gauss_newton_solver touch_file_sensor; do
@@ -47,4 +69,4 @@ JSON
 out=$(KINCAL_PLUGIN_PATH="$path" "$kincal" run "$work/run.json" -o "$work/run.h5" 2>&1) || { echo "FAIL: run: $out"; fail=1; }
 grep -q "identify (gauss_newton, converged)" <<<"$out" || { echo "FAIL: gauss_newton did not converge: $out"; fail=1; }
 grep -Eq "shoulder_height +1449\.99|shoulder_height +1450\.00" <<<"$out" || { echo "FAIL: lengths: $out"; fail=1; }
-if [ $fail -eq 0 ]; then echo "7 passed, 0 failed"; else exit 1; fi
+if [ $fail -eq 0 ]; then echo "9 passed, 0 failed"; else exit 1; fi

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <initializer_list>
 #include <nlohmann/json_fwd.hpp>
 #include <optional>
 #include <string>
@@ -55,6 +56,18 @@ struct GyroMount {
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  ///< unit axis in the link's frame
 };
 
+/// What a simulator (the `virtual_subject` sensor) uses for this model when a subject's config
+/// does not say. Every list is empty (none) or has one value per joint, rad. A model plugin sets
+/// them in `describe()`; a `dh_table` model reads them from its `simulation` object.
+struct SimulationDefaults {
+  std::vector<double> backswing_rad;     ///< `swing.backswing_rad`: the displacement from address to the top
+  std::vector<double> address_rad;       ///< `address_q`: the posture at address (without `ball_mm`)
+  std::vector<double> follow_through_rad;  ///< the extra displacement of `"follow_through": "full"`
+
+  /// True when no default is given.
+  bool empty() const { return backswing_rad.empty() && address_rad.empty() && follow_through_rad.empty(); }
+};
+
 /// A complete model description.
 struct ModelDescription {
   std::string name;                       ///< plugin name, e.g. "dh6"
@@ -67,6 +80,7 @@ struct ModelDescription {
   /// ignored): how the eleven-DOF model keeps the club after dropping the club's roll joint.
   std::optional<DhJoint> tool;
   std::vector<double> start_posture;      ///< a natural start posture for IK (rad), size dof or empty
+  SimulationDefaults simulation;          ///< defaults for simulating a subject on this model
 
   /// Number of joints.
   int dof() const { return static_cast<int>(joints.size()); }
@@ -74,6 +88,12 @@ struct ModelDescription {
   Eigen::VectorXd defaults() const;
   /// Index of a parameter by name or alias; -1 when unknown.
   int parameterIndex(const std::string& name_or_alias) const;
+  /// The length `constant_mm + Σ coefficient·parameter` with the parameters named (name or alias),
+  /// for a plugin's `describe()` after `parameters` is set: `m.length("upper_arm")`,
+  /// `m.length({{"forearm", 1.0}, {"club", 1.0}})`. Throws ConfigError naming an unknown name and
+  /// the known ones. (The index form, `LinearLength{0.0, {{index, 1.0}}}`, stays valid.)
+  LinearLength length(const std::string& parameter) const;
+  LinearLength length(std::initializer_list<std::pair<std::string, double>> terms, double constant_mm = 0.0) const;
   /// Comma-separated parameter names, for messages.
   std::string parameterList() const;
   /// Every consistency problem, each starting with its JSON pointer in the dh_table format.

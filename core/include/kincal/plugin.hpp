@@ -18,7 +18,7 @@
 namespace kincal {
 
 /// The version of this contract. Bump it whenever a type a plugin sees changes layout or meaning.
-inline constexpr std::uint32_t kPluginApiVersion = 1;
+inline constexpr std::uint32_t kPluginApiVersion = 2;
 
 /// The three kinds of plugin.
 enum class PluginKind { kModel, kSolver, kSensor };

@@ -108,6 +108,16 @@ struct SourceFile {
 };
 
 /// Everything a sensor plugin delivers for one session.
+/// What a session says about its subject (session.json `subject_info`, every field optional): the
+/// stature the anthropometric prior can take (`"stature_mm": "session"`), the body mass, the
+/// handedness and the club's grip-to-contact length. Informational apart from the stature.
+struct SubjectInfo {
+  std::optional<double> stature_mm;      ///< standing height, mm (1000..2500)
+  std::optional<double> body_mass_kg;    ///< kg (20..300)
+  std::string handedness;                ///< "right", "left", or "" when not given
+  std::optional<double> club_length_mm;  ///< grip to contact point, mm (300..1400)
+};
+
 struct Recording {
   std::string session;                   ///< session name or path
   std::string subject;                   ///< subject id
@@ -119,6 +129,7 @@ struct Recording {
   std::vector<std::string> flags;          ///< session-level quality flags
   std::vector<SourceFile> files;           ///< files read
   std::optional<Truth> truth;              ///< known truth, for simulated sessions
+  std::optional<SubjectInfo> subject_info;  ///< the session's subject_info block, when it has one
   /// The gyro rates before integration (gyro sensors only): lets calibrate estimate the sensors'
   /// parameters and re-read the touches and the swing with them.
   std::optional<GyroStream> gyro;

@@ -113,6 +113,8 @@ struct Session {
   /// same q0 as the zero window, up to their repeatability), after the zero window, increasing and
   /// non-overlapping. Empty when the session has none (the key is then not written).
   std::vector<TimeWindow> zero_returns;
+  /// The subject's stature, body mass, handedness and club length; absent when not given.
+  std::optional<SubjectInfo> subject_info;
 };
 
 /// Parses and checks a session document. `where` (the file name) prefixes every error, followed by
@@ -123,6 +125,18 @@ Session sessionFromJson(const nlohmann::json& j, const std::string& where);
 nlohmann::json sessionToJson(const Session& session);
 /// Reads and parses `path`. Throws IoError when unreadable, ConfigError on bad JSON or content.
 Session readSession(const std::string& path);
+
+/// The ranges `subject_info` accepts (the stature's and the club's are those of the
+/// anthropometric prior, kincal/anthropometry.hpp).
+inline constexpr double kMinStatureMm = 1000.0, kMaxStatureMm = 2500.0;
+inline constexpr double kMinBodyMassKg = 20.0, kMaxBodyMassKg = 300.0;
+inline constexpr double kMinClubLengthMm = 300.0, kMaxClubLengthMm = 1400.0;
+
+/// The prior's stature when the config asks for the session's (`"stature_mm": "session"`): the
+/// recording's `subject_info.stature_mm`. Throws ConfigError `<session>: /subject_info/stature_mm:
+/// missing (<pointer> takes the stature from the session)` when the session gives none; `pointer`
+/// is the config key that asked (e.g. "/identify/prior/stature_mm").
+double sessionStature(const Recording& recording, const std::string& pointer);
 
 /// Checks the session's windows that must lie inside the recording — the zero posture and every
 /// `zero_returns` window — against the recording's time span [first_t_s, last_t_s] (what only a

@@ -45,6 +45,9 @@ struct InitialGuess {
 struct PriorOptions {
   bool enabled = false;      ///< add the prior
   double stature_mm = 0.0;   ///< the subject's stature (1000..2500 mm)
+  /// The stature is the session's `subject_info.stature_mm` (a run config's `"stature_mm":
+  /// "session"`, or no `stature_mm`): the run sets `stature_mm` from the recording before the stage.
+  bool stature_from_session = false;
   double club_mm = 720.0;    ///< the club's grip-to-contact length
   double sigma_scale = 1.0;  ///< multiplies every prior σ (> 0); larger is a weaker prior
 };

@@ -346,6 +346,7 @@ class FileReplay final : public SensorPlugin {
     const std::string bytes = readFileBytes(file);
     rec.session = path;
     rec.subject = session.subject;
+    rec.subject_info = session.subject_info;
     rec.ball_mm = session.ball_mm;
     rec.files.push_back({file, sha256Hex(bytes)});
     Eigen::VectorXd t;

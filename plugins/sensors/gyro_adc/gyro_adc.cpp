@@ -215,6 +215,7 @@ class GyroAdc final : public SensorPlugin {
     Recording rec;
     rec.session = opt.session;
     rec.subject = session.subject;
+    rec.subject_info = session.subject_info;
     rec.model = model.name;
     for (const auto& j : model.joints) rec.joint_names.push_back(j.name);
     rec.files.push_back({opt.session, sha256Hex(readFileBytes(opt.session))});

@@ -119,6 +119,7 @@ Generated generate(const ModelDescription& model, const json& cfg, const std::st
   if (sim.has_swing) s.swings.push_back({sim.swing_id, sim.swing_window});
   for (const auto& zr : sim.zero_returns) s.zero_returns.push_back(zr.window);
   s.ball_mm = sim.ball;
+  if (sim.subject_info.stature_mm || sim.subject_info.club_length_mm) s.subject_info = sim.subject_info;
   s.stillness.threshold_dps = std::max(3.0, 1.5 * pr.vref_V / full_scale * 1000.0 / pr.sensitivity_mV_per_dps);
   if (s.stillness.threshold_dps > 3.0) {
     // A coarse ADC (1.5 LSB above 3 °/s) raises the threshold, and the slow ends of the moves into

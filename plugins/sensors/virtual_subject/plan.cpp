@@ -14,8 +14,14 @@ Eigen::VectorXd startPosture(const ModelDescription& model) {
   return q;
 }
 
+/// The model's own simulation default (ModelDescription::simulation), empty when it gives none.
+Eigen::VectorXd modelDefault(const std::vector<double>& values) {
+  return Eigen::Map<const Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
+}
+
 /// Default backswing displacement D (rad) per shipped model; empty when there is none.
 Eigen::VectorXd defaultBackswing(const ModelDescription& model) {
+  if (!model.simulation.backswing_rad.empty()) return modelDefault(model.simulation.backswing_rad);
   Eigen::VectorXd d;
   if (model.name == "dh6") {
     d.resize(6);
@@ -34,6 +40,7 @@ Eigen::VectorXd defaultBackswing(const ModelDescription& model) {
 /// ending high behind the head — farther from the ball than at the top of the backswing. Empty
 /// when there is none.
 Eigen::VectorXd defaultFullFollowThrough(const ModelDescription& model) {
+  if (!model.simulation.follow_through_rad.empty()) return modelDefault(model.simulation.follow_through_rad);
   Eigen::VectorXd e;
   if (model.name == "dh6") {
     e.resize(6);
@@ -46,6 +53,7 @@ Eigen::VectorXd defaultFullFollowThrough(const ModelDescription& model) {
 }
 
 Eigen::VectorXd defaultAddress(const ModelDescription& model) {
+  if (!model.simulation.address_rad.empty()) return modelDefault(model.simulation.address_rad);
   Eigen::VectorXd q;
   if (model.name == "dh6") {
     q.resize(6);
@@ -142,6 +150,8 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
   }
   chain.setParameters(params);
   for (int k = 0; k < chain.parameterCount(); ++k) sim.lengths[model.parameters[static_cast<std::size_t>(k)].name] = params[k];
+  if (body.contains("stature_mm")) sim.subject_info.stature_mm = body["stature_mm"].get<double>();
+  if (const int club = model.parameterIndex("club"); club >= 0) sim.subject_info.club_length_mm = params[club];
   ChainData data(chain);
 
   // --- the zero posture: home plus the mounting offsets
@@ -281,7 +291,8 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
       }
       const Eigen::VectorXd e = defaultFullFollowThrough(model);
       if (e.size() != dof) {
-        c.fail("/swing/follow_through", "\"full\" is defined for dh6 and dh4 only; give {\"scale\", \"extra_rad\", "
+        c.fail("/swing/follow_through", "\"full\" is defined for dh6 and dh4 and for a model that supplies "
+                                        "simulation.follow_through_rad; give {\"scale\", \"extra_rad\", "
                                         "\"duration_s\"} for model \"" + model.name + "\"");
       }
       follow_cfg = {{"scale", 1.0}, {"extra_rad", vec(e)}};
@@ -296,7 +307,8 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
     D = swing.contains("backswing_rad") ? c.vector(swing["backswing_rad"], "/swing/backswing_rad", dof) : defaultBackswing(model);
     if (D.size() != dof) {
       c.fail("/swing/backswing_rad", "missing: model \"" + model.name + "\" has no default backswing (defaults exist for "
-                                     "dh6 and dh4); give one displacement per joint (rad)");
+                                     "dh6 and dh4, and for a model that supplies simulation.backswing_rad); give one "
+                                     "displacement per joint (rad)");
     }
     follow_extra = Eigen::VectorXd::Zero(dof);
     if (follow_cfg.contains("extra_rad")) {
@@ -318,7 +330,11 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
       }
     } else {
       q_address = cfg.contains("address_q") ? c.vector(cfg["address_q"], "/address_q", dof) : defaultAddress(model);
-      if (q_address.size() != dof) c.fail("/address_q", "missing: give the address posture (rad) or ball_mm");
+      if (q_address.size() != dof) {
+        c.fail("/address_q", "missing: model \"" + model.name + "\" has no default address posture (defaults exist "
+                             "for dh6 and dh4, and for a model that supplies simulation.address_rad); give the "
+                             "address posture (rad) or ball_mm");
+      }
       forwardKinematics(chain, data, q_address);
       sim.ball = data.endPosition();
     }

@@ -203,6 +203,9 @@ struct Simulation {
   bool replay_csv = true;
   double replay_rate_hz = 100.0;
   std::string sex;
+  /// What session.json's subject_info says: the body's stature (when the body is given by one)
+  /// and its true club length (when the model has a "club" parameter).
+  SubjectInfo subject_info;
 };
 
 /// The simulation a config describes: body, touches, zero returns and swing on one timeline.

@@ -53,6 +53,8 @@ class VirtualSubject final : public SensorPlugin {
     Recording r;
     r.session = g.sim.id;
     r.subject = g.sim.id;
+    if (g.sim.subject_info.stature_mm || g.sim.subject_info.club_length_mm) r.subject_info = g.sim.subject_info;
+    if (g.sim.subject_info.stature_mm || g.sim.subject_info.club_length_mm) r.subject_info = g.sim.subject_info;
     r.model = model.name;
     for (const auto& joint : model.joints) r.joint_names.push_back(joint.name);
     for (const auto& tp : g.sim.touches) {
