@@ -114,7 +114,7 @@ TEST_CASE("dh_table errors list every problem with its JSON pointer") {
   CHECK_THROWS_WITH_AS(modelDescriptionFromJson(table, "model.json"),
                        "model.json: invalid model description (6 problems):\n"
                        "  /colour: unknown key; allowed: name, version, summary, parameters, joints, tool, gyros, "
-                       "start_posture\n"
+                       "start_posture, simulation\n"
                        "  /joints/0/a: unknown parameter \"uper\"; known: upper\n"
                        "  /joints/0/alpha: expected an angle in rad, or a string like \"pi/2\" or \"90deg\", got "
                        "\"pi/x\"\n"

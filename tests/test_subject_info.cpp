@@ -88,8 +88,8 @@ TEST_CASE("DH rows name body parameters; an unknown name is an error naming the 
   const double p[] = {1000, 200, 300, 400, 800};
   CHECK(sum.evaluate(p) == 20.0 + 400.0 + 400.0);
   CHECK_THROWS_WITH_AS(m.length("forarm"),
-                       "model \"dh6\": a length names the unknown parameter \"forarm\"; known: shoulder_height, "
-                       "shoulder_offset, upper_arm, forearm, club",
+                       "model \"dh6\": a length names the unknown parameter \"forarm\"; known: shoulder_height (d1), "
+                       "shoulder_offset (a1), upper_arm (a3), forearm (a4), club (d6)",
                        ConfigError);
 }
 

@@ -93,7 +93,7 @@ check("/identify/residuals[" + "1" not in so and "/identify/values[0]" not in so
 rc, so, se = run("check", b, "--against", a, "--only", "/identify/values")
 check(rc == 1 and all(l.startswith("  /identify/values[") for l in so.splitlines()[1:-1]), f"--only:\n{so}")
 rc, so, se = run("check", b, "--against", a, "--ignore", "/@config", "--ignore", "/identify", "--ignore",
-                 "/calibrate", "--ignore", "/trajectory", "--ignore", "/model", "--ignore", "/@converged", "--ignore", "/status")
+                 "/calibrate", "--ignore", "/trajectory", "--ignore", "/model", "--ignore", "/@converged", "--ignore", "/status", "--ignore", "/provenance")
 check(rc == 0 and so.endswith("1 compared, 0 differ (rtol 1e-6, atol 1e-9)\n"), f"--ignore: {rc}\n{so}")
 
 # metadata apart: linear_qr and ceres_lm reach the same identify values by different routes
