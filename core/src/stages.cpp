@@ -580,12 +580,18 @@ std::vector<int> sensorFree(const ModelDescription& model, const SensorCalibrati
 }  // namespace
 
 void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro, const std::vector<Eigen::MatrixXd>& window_dq_dp,
-                       int dof, int gyros) {
+                       int dof, int gyros, const std::vector<Touch>* session) {
   std::vector<std::size_t> order(touches.size());
   for (std::size_t i = 0; i < touches.size(); ++i) order[i] = i;
   std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return touches[a].first_sample < touches[b].first_sample; });
   long previous = gyro.zero_end;
   for (std::size_t i : order) {
+    if (session) {
+      previous = gyro.zero_end;
+      for (const Touch& other : *session) {
+        if (other.last_sample >= 0 && other.last_sample <= touches[i].first_sample) previous = std::max(previous, other.last_sample);
+      }
+    }
     const long centre = (touches[i].first_sample + touches[i].last_sample) / 2;
     const double N = std::max(1.0, static_cast<double>(std::labs(centre - gyro.zero_index)));
     const double dN = std::max(1.0, static_cast<double>(std::labs(centre - previous)));

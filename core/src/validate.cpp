@@ -183,26 +183,10 @@ Validation validateTouches(const ModelDescription& model, const Recording& recor
       touches[i].q = res.window_q[i];
       touches[i].q_spread = res.window_spread[i];
     }
+    // calibrate's own term, the previous touch taken from the whole session (held-out touches
+    // lie between the others).
     if (sensor.rate_noise && gyro->rate_noise.size() == ng) {
-      // calibrate's own term (SensorCalibration::rate_noise): the white rate noise σ_g integrated
-      // over the ΔN rows since the previous touch of the session (any touch: each still window is
-      // where the reader re-estimates the bias), through the bias sensitivities; N the rows from
-      // the zero row.
-      for (std::size_t i = 0; i < touches.size(); ++i) {
-        long previous = gyro->zero_end;
-        for (const Touch& other : recording.touches) {
-          if (other.last_sample >= 0 && other.last_sample <= touches[i].first_sample) previous = std::max(previous, other.last_sample);
-        }
-        const long centre = (touches[i].first_sample + touches[i].last_sample) / 2;
-        const double N = std::max(1.0, static_cast<double>(std::labs(centre - gyro->zero_index)));
-        const double dN = std::max(1.0, static_cast<double>(std::labs(centre - previous)));
-        Eigen::VectorXd var = Eigen::VectorXd::Zero(dof);
-        for (int g = 0; g < ng; ++g) {
-          const Eigen::VectorXd col = res.window_dq_dp[i].col(dof + ng + g);
-          var += (gyro->rate_noise[g] * gyro->rate_noise[g] * dN / (N * N)) * col.cwiseAbs2();
-        }
-        touches[i].q_spread = (touches[i].q_spread.cwiseAbs2() + var).cwiseSqrt();
-      }
+      addTouchRateNoise(touches, *gyro, res.window_dq_dp, dof, ng, &recording.touches);
     }
     std::vector<int> columns;
     for (const std::string& name : sensor_names) {

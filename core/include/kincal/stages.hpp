@@ -189,9 +189,11 @@ KINCAL_API SensorBlock sensorBlock(const SensorCalibration& c, const std::vector
 /// through the bias sensitivities dq/db_g of the touch's window (columns dof + gyros + g of
 /// `window_dq_dp[i]`): a constant bias over the N rows from the zero row moves the angles by
 /// dq/db_g, white noise over ΔN rows moves them like a constant bias of σ_g·√ΔN/N, so
-/// var = Σ_g σ_g² ΔN/N² (dq/db_g)².
+/// var = Σ_g σ_g² ΔN/N² (dq/db_g)². With `session`, the previous touch is the session's latest one
+/// that ends before the touch starts (for touches held out of the others' list), not the list's.
 KINCAL_API void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro,
-                                  const std::vector<Eigen::MatrixXd>& window_dq_dp, int dof, int gyros);
+                                  const std::vector<Eigen::MatrixXd>& window_dq_dp, int dof, int gyros,
+                                  const std::vector<Touch>* session = nullptr);
 
 /// The integration windows from `first_window` on (the zero returns after the touches' windows) as
 /// known-posture observations of the sensor parameters `columns` (pack order): each window's
