@@ -8,22 +8,19 @@
 
 namespace kincal {
 
-AngleNoise angleNoise(const GyroStream& stream, int g, long row) {
+AngleNoise angleVariance(const GyroStream& stream, int g, long from, long to) {
   const long n = static_cast<long>(stream.t_s.size());
-  if (row < 0 || row >= n || stream.zero_index < 0 || stream.zero_index >= n) {
-    throw std::out_of_range("angleNoise: row outside the stream");
-  }
+  if (from < 0 || from >= n || to < 0 || to >= n) throw std::out_of_range("angleNoise: row outside the stream");
   AngleNoise out;
   const long r0 = stream.zero_index;
-  const long lo = std::min(r0, row), hi = std::max(r0, row);  // the integral's rows [lo, hi)
+  const long lo = std::min(from, to), hi = std::max(from, to);  // the integral's rows [lo, hi)
   const long N = hi - lo;
-  if (N == 0) return out;
+  if (N == 0 || r0 < 0 || r0 >= n) return out;
   const double span = std::abs(stream.t_s[hi] - stream.t_s[lo]);
   if (!(span > 0)) return out;
   const double dt = span / static_cast<double>(N);
   const double sigma = g < stream.rate_noise.size() ? stream.rate_noise[g] : 0.0;
   const double q = g < stream.bias_walk.size() ? stream.bias_walk[g] * stream.bias_walk[g] : 0.0;
-  const double to_bias = 1.0 / (span * span);
 
   std::vector<BiasWindow> windows = stream.bias_windows;
   bool interpolated = stream.bias_interpolated;
@@ -62,25 +59,42 @@ AngleNoise angleNoise(const GyroStream& stream, int g, long row) {
   //   Σ_i n_i·Δt·([i in the integral] − Σ_{k ∋ i} W_k/n_k)
   //   Σ_l ξ_l·Δt·(#{j ≥ l in the integral} − Σ_k W_k·#{i ≥ l in window k}/n_k)
   // (a step moves the bias of every later row): the variances are the sums of the squared weights.
+  // Both weights come from one pass backwards over the rows, with w_i = Σ_{k ∋ i} W_k/n_k.
   long end = hi;
   for (const auto& w : windows) end = std::max(end, w.last);
-  double noise2 = 0.0, walk2 = 0.0;
-  for (long i = 0; i < end; ++i) {
-    double in_window = 0.0, later_in_windows = 0.0;
-    for (std::size_t k = 0; k < K; ++k) {
-      if (i >= windows[k].first && i < windows[k].last) in_window += W[k] / size[k];
-      later_in_windows += W[k] * static_cast<double>(std::max(0L, windows[k].last - std::max(i, windows[k].first))) / size[k];
-    }
-    const double c = (i >= lo && i < hi ? 1.0 : 0.0) - in_window;
+  std::vector<double> in_window(static_cast<std::size_t>(end), 0.0);
+  for (std::size_t k = 0; k < K; ++k) {
+    for (long i = windows[k].first; i < windows[k].last; ++i) in_window[static_cast<std::size_t>(i)] += W[k] / size[k];
+  }
+  double noise2 = 0.0, walk2 = 0.0, later_in_windows = 0.0;
+  for (long i = end - 1; i >= 0; --i) {
+    const double w = in_window[static_cast<std::size_t>(i)];
+    later_in_windows += w;
+    const double c = (i >= lo && i < hi ? 1.0 : 0.0) - w;
     noise2 += c * c;
     if (i > 0) {
       const double a = static_cast<double>(std::max(0L, hi - std::max(i, lo))) - later_in_windows;
       walk2 += a * a;
     }
   }
-  out.white = sigma * sigma * dt * dt * static_cast<double>(N) * to_bias;
-  out.windows = sigma * sigma * dt * dt * (noise2 - static_cast<double>(N)) * to_bias;
-  out.walk = q * dt * dt * dt * walk2 * to_bias;
+  out.white = sigma * sigma * dt * dt * static_cast<double>(N);
+  out.windows = sigma * sigma * dt * dt * (noise2 - static_cast<double>(N));
+  out.walk = q * dt * dt * dt * walk2;
+  return out;
+}
+
+AngleNoise angleNoise(const GyroStream& stream, int g, long row) {
+  const long n = static_cast<long>(stream.t_s.size());
+  if (row < 0 || row >= n || stream.zero_index < 0 || stream.zero_index >= n) {
+    throw std::out_of_range("angleNoise: row outside the stream");
+  }
+  AngleNoise out = angleVariance(stream, g, stream.zero_index, row);
+  const double span = std::abs(stream.t_s[row] - stream.t_s[stream.zero_index]);
+  if (!(span > 0)) return AngleNoise{};
+  const double to_bias = 1.0 / (span * span);
+  out.white *= to_bias;
+  out.windows *= to_bias;
+  out.walk *= to_bias;
   return out;
 }
 

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <set>
 
+#include "kincal/angle_noise.hpp"
 #include "kincal/anthropometry.hpp"
 #include "kincal/chain.hpp"
 #include "kincal/error.hpp"
@@ -595,10 +596,17 @@ void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro, cons
     const long centre = (touches[i].first_sample + touches[i].last_sample) / 2;
     const double N = std::max(1.0, static_cast<double>(std::labs(centre - gyro.zero_index)));
     const double dN = std::max(1.0, static_cast<double>(std::labs(centre - previous)));
+    const long rows = static_cast<long>(gyro.t_s.size());
+    const long from = std::clamp(previous, 0L, rows - 1), to = std::clamp(centre, 0L, rows - 1);
+    const double span = std::abs(gyro.t_s[to] - gyro.t_s[std::clamp(gyro.zero_index, 0L, rows - 1)]);
     Eigen::VectorXd var = Eigen::VectorXd::Zero(dof);
     for (int g = 0; g < gyros; ++g) {
       const Eigen::VectorXd col = window_dq_dp[i].col(dof + gyros + g);
-      var += (gyro.rate_noise[g] * gyro.rate_noise[g] * dN / (N * N)) * col.cwiseAbs2();
+      double bias2 = gyro.rate_noise[g] * gyro.rate_noise[g] * dN / (N * N);
+      if (g < gyro.bias_walk.size() && gyro.bias_walk[g] > 0 && span > 0) {
+        bias2 += angleVariance(gyro, g, from, to).walk / (span * span);
+      }
+      var += bias2 * col.cwiseAbs2();
     }
     touches[i].q_spread = (touches[i].q_spread.cwiseAbs2() + var).cwiseSqrt();
     previous = touches[i].last_sample;

@@ -39,6 +39,12 @@ struct AngleNoise {
 /// stream.bias_walk[g] (0 when absent). Throws std::out_of_range for a row outside the stream.
 AngleNoise angleNoise(const GyroStream& stream, int g, long row);
 
+/// The same parts for the angle gyro `g` gathers between rows `from` and `to` (either order), as
+/// variances of that angle increment itself (rad², not bias-equivalent): the integral over the
+/// rows between them under the same bias model. angleNoise(s, g, r) is angleVariance(s, g,
+/// s.zero_index, r) over the span's duration squared.
+AngleNoise angleVariance(const GyroStream& stream, int g, long from, long to);
+
 /// The bias walk of each gyro (rad/s/√s) from the means of its still windows: the spread of
 /// consecutive means beyond their own noise, q = max(0, Σ (d_k² − σ²/n_k − σ²/n_k+1)) / Σ Δc_k,
 /// walk = √q. `means` holds one row per window (rad/s) and `noise` each gyro's σ per sample;
