@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "kincal/angle_noise.hpp"
@@ -38,13 +39,13 @@ GyroStream stream(double sigma, double walk) {
   return s;
 }
 
-/// The variance (rad²) of the angle integrated from the zero row to each of `rows`, over `trials`
+/// The variance (rad²) of the angle integrated over rows [from, to) of each span, over `trials`
 /// runs of white noise σ and a bias walk, the bias subtracted as the sensor does.
-std::vector<double> monteCarlo(const GyroStream& s, const std::vector<long>& rows, int trials) {
+std::vector<double> monteCarlo(const GyroStream& s, const std::vector<std::pair<long, long>>& spans, int trials) {
   std::mt19937_64 rng(11);
   std::normal_distribution<double> normal(0.0, 1.0);
   const double sigma = s.rate_noise[0], walk = s.bias_walk[0];
-  std::vector<double> var(rows.size(), 0.0);
+  std::vector<double> var(spans.size(), 0.0);
   Eigen::VectorXd rate(kRows), b_hat(kRows);
   for (int k = 0; k < trials; ++k) {
     double bias = 0.0;
@@ -68,12 +69,20 @@ std::vector<double> monteCarlo(const GyroStream& s, const std::vector<long>& row
         b_hat[i] = (1 - f) * means[seg] + f * means[seg + 1];
       }
     }
-    for (std::size_t r = 0; r < rows.size(); ++r) {
-      const double angle = (rate.head(rows[r]) - b_hat.head(rows[r])).sum() * kDt;
+    for (std::size_t r = 0; r < spans.size(); ++r) {
+      const auto [from, to] = spans[r];
+      const double angle = (rate.segment(from, to - from) - b_hat.segment(from, to - from)).sum() * kDt;
       var[r] += angle * angle / trials;
     }
   }
   return var;
+}
+
+/// The same from the zero row to each of `rows`.
+std::vector<double> monteCarlo(const GyroStream& s, const std::vector<long>& rows, int trials) {
+  std::vector<std::pair<long, long>> spans;
+  for (long r : rows) spans.emplace_back(0, r);
+  return monteCarlo(s, spans, trials);
 }
 
 }  // namespace
@@ -103,6 +112,27 @@ TEST_CASE("white noise, the window means and the bias walk each match a Monte Ca
       if (c.sigma == 0.0) CHECK(an.white + an.windows == 0.0);
     }
   }
+}
+
+TEST_CASE("the angle gathered between two rows: its variance against a Monte Carlo, and angleNoise as its special case") {
+  // Inside one segment, across a window, and from a window's end to beyond the last centre: the
+  // increments a touch's σ takes from the previous touch.
+  const std::vector<std::pair<long, long>> spans = {{1000, 1400}, {600, 1200}, {2300, 2900}};
+  const GyroStream s = stream(0.003, 0.002);
+  const std::vector<double> mc = monteCarlo(s, spans, 4000);
+  for (std::size_t r = 0; r < spans.size(); ++r) {
+    CAPTURE(spans[r].first);
+    const AngleNoise an = angleVariance(s, 0, spans[r].first, spans[r].second);
+    MESSAGE("rows " << spans[r].first << "-" << spans[r].second << ": predicted " << std::sqrt(an.total())
+                    << " rad (walk " << std::sqrt(an.walk) << "), Monte Carlo " << std::sqrt(mc[r]) << " rad");
+    CHECK(an.total() == relative(mc[r], 0.08));
+    // Either order: the same integral.
+    CHECK(angleVariance(s, 0, spans[r].second, spans[r].first).total() == relative(an.total(), 1e-12));
+  }
+  const double span = s.t_s[1900] - s.t_s[0];
+  CHECK(angleNoise(s, 0, 1900).walk == relative(angleVariance(s, 0, 0, 1900).walk / (span * span), 1e-12));
+  CHECK(angleVariance(s, 0, 700, 700).total() == 0.0);
+  CHECK_THROWS_AS(angleVariance(s, 0, 0, kRows), std::out_of_range);
 }
 
 TEST_CASE("the zero window alone: the closed form sigma^2 (1/N - 2k/(n0 N) + 1/n0)") {

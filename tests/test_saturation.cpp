@@ -133,8 +133,20 @@ TEST_CASE("saturation repair: the return to the zero posture recovers the clippe
   CHECK(repaired_error < 0.005);
   CHECK(repaired_error < clipped_error / 20);
   // The alternative shape returns the body too, with different amplitudes.
-  const GyroStream alt = repairedStream(c.clipped, r.stretches, repairAmplitudes(r, RepairShape::kSine), RepairShape::kSine);
-  CHECK(maxAngleError(c.angles(alt), c.q_true, first, 2300) < 0.1);
+  // So do the shapes with the excess peaking early and late in each stretch: the return fixes how
+  // far each gyro turned, not where inside the stretch, so they differ inside it.
+  for (const RepairShape shape : {RepairShape::kSine, RepairShape::kEarly, RepairShape::kLate}) {
+    const GyroStream alt = repairedStream(c.clipped, r.stretches, repairAmplitudes(r, shape), shape);
+    const Eigen::MatrixXd q = c.angles(alt);
+    CHECK(maxAngleError(q, c.q_true, first, 2300) < 0.1);
+    // Back at the return: the posture there as with the default shape, to the fit's precision.
+    CHECK((q.row(2400) - c.angles(repaired).row(2400)).cwiseAbs().maxCoeff() < 0.02);
+  }
+  const GyroStream early = repairedStream(c.clipped, r.stretches, repairAmplitudes(r, RepairShape::kEarly), RepairShape::kEarly);
+  const GyroStream late = repairedStream(c.clipped, r.stretches, repairAmplitudes(r, RepairShape::kLate), RepairShape::kLate);
+  const SaturatedStretch& s0 = r.stretches.front();
+  const long third = s0.first + (s0.last - s0.first) / 3;
+  CHECK(s0.sign * early.omega(third, s0.gyro) > s0.sign * late.omega(third, s0.gyro));
   // The amplitudes' covariance: positive definite, one per stretch.
   CHECK(r.amplitude_covariance.rows() == static_cast<Eigen::Index>(r.stretches.size()));
   CHECK(r.amplitude_covariance.llt().info() == Eigen::Success);

@@ -85,9 +85,13 @@ void leaveOutFlaggedTouches(Recording& recording, std::vector<std::string>& ids_
 }
 
 
-/// The saturation repair's part of the error at the ball: the amplitudes' covariance (along the
-/// columns of its Cholesky factor) and the shape's systematic part (the sine shape's figures less
-/// the default's), each through the whole trajectory again (the impact instant may move).
+/// The saturation repair's part of the error at the ball, each through the whole trajectory again
+/// (the impact instant may move): the amplitudes' covariance (along the columns of its Cholesky
+/// factor); the edges' slopes (the sine shape's figures less the default's, as 1σ); and where
+/// inside the stretches the excess lay (the place of its peak). For the place: the figures with the
+/// peak at a third (d_e) and at two thirds (d_l) of each stretch, less the default's (the peak in
+/// the middle); taking them as linear in the peak's place c and c uniform over the stretch, the
+/// covariance is Var(c − ½)/(1/6)² · ½ (d_e d_eᵀ + d_l d_lᵀ) = 1.5 (d_e d_eᵀ + d_l d_lᵀ).
 void addRepairToImpactError(RunResult& run, const Chain& chain, const Chain& home, const GyroStream& clipped,
                             const SensorParameters& p, const TrajectoryOptions& options) {
   const SaturationRepair& repair = *run.saturation_repair;
@@ -118,10 +122,19 @@ void addRepairToImpactError(RunResult& run, const Chain& chain, const Chain& hom
     }
   }
   addImpactErrorSource(*run.impact_error, "saturation repair", cov, v);
-  const PathFigures fs = figuresWith(repairAmplitudes(repair, RepairShape::kSine), RepairShape::kSine);
-  const Eigen::Vector3d dx = fs.impact_position_mm - f0.impact_position_mm;
-  const double dv = fs.impact_speed_mps - f0.impact_speed_mps;
-  addImpactErrorSource(*run.impact_error, "repair shape", dx * dx.transpose(), dv * dv);
+  auto difference = [&](RepairShape shape, Eigen::Vector3d& dx, double& dv) {
+    const PathFigures f = figuresWith(repairAmplitudes(repair, shape), shape);
+    dx = f.impact_position_mm - f0.impact_position_mm;
+    dv = f.impact_speed_mps - f0.impact_speed_mps;
+  };
+  Eigen::Vector3d ds, de, dl;
+  double vs = 0.0, ve = 0.0, vl = 0.0;
+  difference(RepairShape::kSine, ds, vs);
+  difference(RepairShape::kEarly, de, ve);
+  difference(RepairShape::kLate, dl, vl);
+  addImpactErrorSource(*run.impact_error, "repair slopes", ds * ds.transpose(), vs * vs);
+  addImpactErrorSource(*run.impact_error, "repair shape", 1.5 * (de * de.transpose() + dl * dl.transpose()),
+                       1.5 * (ve * ve + vl * vl));
 }
 
 }  // namespace
@@ -640,7 +653,7 @@ ResultGroup resultTree(const RunResult& run, const std::string& result_file) {
     }
     const auto k = static_cast<Eigen::Index>(r.stretches.size());
     std::vector<std::string> gyros;
-    Eigen::VectorXd start(k), end(k), amplitude(k), sigma(k), sine(k), peak(k), sign(k);
+    Eigen::VectorXd start(k), end(k), amplitude(k), sigma(k), sine(k), early(k), late(k), peak(k), sign(k);
     for (Eigen::Index i = 0; i < k; ++i) {
       const SaturatedStretch& st = r.stretches[static_cast<std::size_t>(i)];
       gyros.push_back(run.model.gyros[static_cast<std::size_t>(st.gyro)].name);
@@ -649,6 +662,8 @@ ResultGroup resultTree(const RunResult& run, const std::string& result_file) {
       amplitude[i] = st.amplitude_rad_s;
       sigma[i] = st.sigma_rad_s;
       sine[i] = st.sine_amplitude_rad_s;
+      early[i] = st.early_amplitude_rad_s;
+      late[i] = st.late_amplitude_rad_s;
       peak[i] = st.peak_rad_s;
       sign[i] = st.sign;
     }
@@ -659,6 +674,8 @@ ResultGroup resultTree(const RunResult& run, const std::string& result_file) {
     u.datasets["amplitude"] = ResultValue::vector(amplitude, "rad/s");
     u.datasets["amplitude_sigma"] = ResultValue::vector(sigma, "rad/s");
     u.datasets["amplitude_alternative"] = ResultValue::vector(sine, "rad/s (first-order slopes + A sin(pi u))");
+    u.datasets["amplitude_early"] = ResultValue::vector(early, "rad/s (the excess peaking at a third: A 27/4 u (1-u)^2)");
+    u.datasets["amplitude_late"] = ResultValue::vector(late, "rad/s (the excess peaking at two thirds: A 27/4 u^2 (1-u))");
     u.datasets["peak"] = ResultValue::vector(peak, "rad/s (largest |repaired rate|)");
   }
   if (run.validation) root.groups["validate"] = validationTree(*run.validation);

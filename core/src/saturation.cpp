@@ -41,13 +41,16 @@ double excess(const GyroStream& s, const SaturatedStretch& st, double A, RepairS
   // unsaturated, else first order over two; kSine first order.
   const long n = static_cast<long>(t.size());
   const double ha = t[a] - t[a - 1], hb = t[b + 1] - t[b];
-  const bool second = shape == RepairShape::kHermite;
+  const bool second = shape != RepairShape::kSine;
   const bool a3 = second && a - 2 >= 0 && !gyroSaturated(s, a - 2, g);
   const bool b3 = second && b + 2 < n && !gyroSaturated(s, b + 2, g);
   const double da = (a3 ? (3 * wa - 4 * s.omega(a - 1, g) + s.omega(a - 2, g)) / (2 * ha) : (wa - s.omega(a - 1, g)) / ha) * T;
   const double db = (b3 ? (-3 * wb + 4 * s.omega(b + 1, g) - s.omega(b + 2, g)) / (2 * hb) : (s.omega(b + 1, g) - wb) / hb) * T;
   const double u2 = u * u, u3 = u2 * u;
-  const double bump = second ? 16.0 * u2 * (1 - u) * (1 - u) : std::sin(kPi * u);
+  double bump = 16.0 * u2 * (1 - u) * (1 - u);
+  if (shape == RepairShape::kSine) bump = std::sin(kPi * u);
+  if (shape == RepairShape::kEarly) bump = 6.75 * u * (1 - u) * (1 - u);
+  if (shape == RepairShape::kLate) bump = 6.75 * u2 * (1 - u);
   const double v = (2 * u3 - 3 * u2 + 1) * wa + (u3 - 2 * u2 + u) * da + (-2 * u3 + 3 * u2) * wb + (u3 - u2) * db +
                    st.sign * A * bump;
   return std::max(0.0, st.sign * (v - s.omega(i, g)));
@@ -100,8 +103,12 @@ GyroStream repairedStream(const GyroStream& stream, const std::vector<SaturatedS
 Eigen::VectorXd repairAmplitudes(const SaturationRepair& repair, RepairShape shape) {
   Eigen::VectorXd a(static_cast<Eigen::Index>(repair.stretches.size()));
   for (std::size_t k = 0; k < repair.stretches.size(); ++k) {
-    a[static_cast<Eigen::Index>(k)] =
-        shape == RepairShape::kSine ? repair.stretches[k].sine_amplitude_rad_s : repair.stretches[k].amplitude_rad_s;
+    const SaturatedStretch& st = repair.stretches[k];
+    double v = st.amplitude_rad_s;
+    if (shape == RepairShape::kSine) v = st.sine_amplitude_rad_s;
+    if (shape == RepairShape::kEarly) v = st.early_amplitude_rad_s;
+    if (shape == RepairShape::kLate) v = st.late_amplitude_rad_s;
+    a[static_cast<Eigen::Index>(k)] = v;
   }
   return a;
 }
@@ -257,12 +264,15 @@ SaturationRepair repairSaturation(const Chain& home, const std::vector<GyroMount
     return settled || data <= 1.0 + 5.0 * std::sqrt(2.0 * dof);
   };
 
-  Eigen::VectorXd A, A_sine;
-  Eigen::MatrixXd cov, cov_sine;
-  int it_sine = 0;
+  Eigen::VectorXd A, A_sine, A_early, A_late;
+  Eigen::MatrixXd cov, cov_alternative;
+  int it_alternative = 0;
   const bool ok = fit(RepairShape::kHermite, A, cov, out.iterations);
-  const bool ok_sine = fit(RepairShape::kSine, A_sine, cov_sine, it_sine);
-  if (!ok || !ok_sine || !A.allFinite() || !A_sine.allFinite()) {
+  const bool ok_sine = fit(RepairShape::kSine, A_sine, cov_alternative, it_alternative);
+  const bool ok_early = fit(RepairShape::kEarly, A_early, cov_alternative, it_alternative);
+  const bool ok_late = fit(RepairShape::kLate, A_late, cov_alternative, it_alternative);
+  if (!ok || !ok_sine || !ok_early || !ok_late || !A.allFinite() || !A_sine.allFinite() || !A_early.allFinite() ||
+      !A_late.allFinite()) {
     out.reason = "the amplitudes that return the body to the zero posture did not settle";
     return out;
   }
@@ -277,6 +287,8 @@ SaturationRepair repairSaturation(const Chain& home, const std::vector<GyroMount
     SaturatedStretch& st = out.stretches[static_cast<std::size_t>(k)];
     st.amplitude_rad_s = A[k];
     st.sine_amplitude_rad_s = A_sine[k];
+    st.early_amplitude_rad_s = A_early[k];
+    st.late_amplitude_rad_s = A_late[k];
     st.sigma_rad_s = std::sqrt(std::max(0.0, cov(k, k)));
     double peak = 0.0;
     for (long i = st.first; i < st.last; ++i) {

@@ -359,7 +359,7 @@ with h5py.File(out, "r") as f:
     sv = ie.attrs["speed_sigma_mps"]
     check(abs(dv) < 10 and abs(dv) <= 3 * sv, f"impact speed error {dv} m/s, sigma {sv}")
     names = strings(ie["source_names"])
-    check("saturation repair" in names and "repair shape" in names, f"repair sources {names}")
+    check("saturation repair" in names and "repair slopes" in names and "repair shape" in names, f"repair sources {names}")
     reasons = [text(x) for x in f["/status/reasons"][()]]
     check(any("saturated and repaired from the return to the zero posture after the swing" in x for x in reasons),
           f"status reason {reasons}")

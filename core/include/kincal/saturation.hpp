@@ -9,8 +9,11 @@
 ///   - `kHermite` (the default): the cubic Hermite curve through the neighbours' values and slopes
 ///     (one-sided, second order over three unclipped samples outside each edge, else first order
 ///     over two) plus sign · A · 16 u²(1 − u)²;
-///   - `kSine`: the same curve with first-order slopes plus sign · A · sin(π u); the repair takes
-///     the difference between the two shapes' figures as its systematic part.
+///   - `kSine`: the same curve with first-order slopes plus sign · A · sin(π u): how much the
+///     figures depend on the edges' slopes;
+///   - `kEarly`, `kLate`: the `kHermite` curve with the excess peaking at a third and at two thirds
+///     of the stretch, sign · A · (27/4) u (1 − u)² and sign · A · (27/4) u² (1 − u): how much they
+///     depend on where inside the stretch the clipped excess lay, which the return does not tell.
 /// The amplitudes are what brings the body back to the zero posture at the first return to it after
 /// the stretches (session.json `zero_returns`): the mean posture integrated over that still window
 /// (the calibrated sensors, kincal/integrator.hpp) must equal the zero posture q0 up to the
@@ -36,7 +39,7 @@
 namespace kincal {
 
 /// The shape of the excess over the limit inside a stretch.
-enum class RepairShape { kHermite, kSine };
+enum class RepairShape { kHermite, kSine, kEarly, kLate };
 
 /// One gyro's stretch at its limit.
 struct SaturatedStretch {
@@ -47,6 +50,8 @@ struct SaturatedStretch {
   double amplitude_rad_s = 0.0;  ///< fitted A (kHermite), rad/s
   double sigma_rad_s = 0.0;      ///< its 1σ from the return's repeatability, rad/s
   double sine_amplitude_rad_s = 0.0;  ///< fitted A with the kSine shape, rad/s
+  double early_amplitude_rad_s = 0.0; ///< fitted A with the kEarly shape, rad/s
+  double late_amplitude_rad_s = 0.0;  ///< fitted A with the kLate shape, rad/s
   double peak_rad_s = 0.0;       ///< the largest |repaired rate| inside (kHermite), rad/s
 };
 
