@@ -258,10 +258,19 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
                            config.calibrate ? &calibrate_options.touches : nullptr, run.left_out_touches);
     if ((config.identify && listed_i && identify_options.touches.empty()) ||
         (config.calibrate && listed_c && calibrate_options.touches.empty())) {
+      // Say why, with the sensor's own sentences about those touches.
+      std::string why;
+      for (const Touch& t : run.left_out_touches) {
+        const std::string prefix = "touch \"" + t.id + "\": ";
+        for (const auto& f : run.recording.flags) {
+          if (f.compare(0, prefix.size(), prefix) == 0) why += "; " + f;
+        }
+      }
       throw IdentifiabilityError(std::string(config.identify && listed_i && identify_options.touches.empty()
                                                  ? "identify"
                                                  : "calibrate") +
-                                 ": every touch listed was left out as untrustworthy (see the recording's flags)");
+                                 ": every touch listed was left out as untrustworthy" +
+                                 (why.empty() ? std::string(" (see the recording's flags)") : why));
     }
   }
   const std::vector<Touch> estimation_touches = withoutTouches(run.recording.touches, held_out);
