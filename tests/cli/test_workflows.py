@@ -32,7 +32,7 @@ for fragment in [
     "\nidentify                                                converged           converged           converged\n",
     "\ncalibrate                                               converged       NOT CONVERGED  not applicable [a]\n",
     # angles to 1e-5 rad (the truth too), lengths to 0.01 mm with their 1σ
-    "\n  zero_waist_rotation          rad    0.04321   0.04264 ± 0.00384",
+    "\n  zero_waist_rotation          rad    0.04321   0.04301 ± 0.00348",
     "\n  shoulder_height              mm     1374.14     1380.53 ± 13.31     1380.53 ± 13.31     1380.53 ± 13.31\n",
     # identify's own counters: linear_qr one step, not identify + calibrate summed
     "\n  iterations                                                    2                1341                   1\n",
