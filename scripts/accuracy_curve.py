@@ -6,7 +6,8 @@ usage: scripts/accuracy_curve.py STUDY.h5 DESIGNED.h5 PROTOCOL_DIR -o OUT.svg
 STUDY.h5 is `kincal study configs/study.json` (cells PROFILE.k4/k8/k12: the thesis rig's first K
 points), DESIGNED.h5 is `kincal study configs/study_designed.json` (cells PROFILE.designed_kK),
 PROTOCOL_DIR holds designed_kK.json (`kincal design` output: the predicted bound and the median
-random set's). Plots the mean link error after calibrate against K per profile, with the standard
+random set's). Plots the mean link error after calibrate against K per profile (and the true-angle
+floor, cells true_angles.designed_kK, when DESIGNED.h5 has them), with the standard
 error of the mean over the subjects that calibrated, and the design's predicted bounds. Matplotlib
 (Debian's python3-matplotlib), SVG with fixed metadata so the same inputs give the same bytes.
 """
@@ -24,6 +25,7 @@ import numpy as np  # noqa: E402
 
 K = [4, 8, 12]
 PROFILES = [("mems_consumer", "consumer MEMS"), ("analog_rate_gyro", "analog (±300 °/s)")]
+FLOOR = "true_angles"  # the study configs' profile with ideal gyros and the touches' imprecision alone
 
 
 def curve(path, profile, protocol_of_k):
@@ -68,6 +70,10 @@ def main():
             for k, y, c in zip(K, m, n):
                 if np.isfinite(y):
                     ax.annotate(f"{c}/40", (k, y), textcoords="offset points", xytext=(6, 4), fontsize=7)
+        # The true-angle floor (ideal gyros, the touches' own imprecision): what the touches alone leave.
+        if all(f"{FLOOR}.designed_k{k}" in h5py.File(a.designed, "r")["cells"] for k in K):
+            m, _, _ = curve(a.designed, FLOOR, lambda k: f"designed_k{k}")
+            ax.plot(K, m, "-.", color="tab:green", lw=1, label="designed, true angles (the floor)")
         ax.plot(K, bound, "k--", lw=1, label="designed, predicted RMS σ (bound)")
         ax.plot(K, random_median, ":", color="grey", lw=1, label="median random set, predicted")
         ax.plot([12], [rig_bound], "kx", label="thesis rig's 12 points, predicted")
