@@ -468,6 +468,28 @@ class GyroAdc final : public SensorPlugin {
     }
 
     // --- touches
+    // A window is still when its angles move less than the tolerance, or than what the gyros' own
+    // noise explains over it (kStillNoiseFactor σ of each joint: every gyro's angle noise between
+    // the window's ends under the bias model, kincal/angle_noise.hpp, through the mount model at
+    // the window's posture), whichever is larger: long holds with noisy gyros drift by their noise.
+    constexpr double kStillNoiseFactor = 4.0;
+    MountSolver mount_solver(chain, model.gyros, sname + ": mount model of " + model.name);
+    auto stillTolerance = [&](const Eigen::VectorXd& posture, Eigen::Index a, Eigen::Index b) {
+      Eigen::VectorXd var = Eigen::VectorXd::Zero(model.dof());
+      for (std::size_t g = 0; g < ng; ++g) {
+        const auto gi = static_cast<Eigen::Index>(g);
+        const double v = angleVariance(stream, static_cast<int>(g), static_cast<long>(a), static_cast<long>(b - 1)).total();
+        if (!(v > 0)) continue;
+        const Eigen::VectorXd unit = Eigen::VectorXd::Unit(static_cast<Eigen::Index>(ng), gi);
+        try {
+          const Eigen::VectorXd dq = mount_solver.solve(posture, unit);
+          if (dq.allFinite()) var += v * dq.cwiseAbs2();
+        } catch (const InputError&) {
+          // a singular posture: no noise-based allowance (the window is flagged ill_conditioned)
+        }
+      }
+      return (kStillNoiseFactor * var.cwiseSqrt()).cwiseMax(opt.still_tolerance_rad).eval();
+    };
     for (std::size_t k = 0; k < session.touches.size(); ++k) {
       const TouchSpec& ts = session.touches[k];
       const TimeWindow& w = touch_windows[k];
@@ -508,18 +530,21 @@ class GyroAdc final : public SensorPlugin {
       for (Eigen::Index i = from; i < to; ++i) ill_count += ill[static_cast<std::size_t>(i)];
       if (ill_count > 0) touch.flags.push_back("ill_conditioned");
       const Eigen::VectorXd range = block.colwise().maxCoeff() - block.colwise().minCoeff();
+      const Eigen::VectorXd tolerance = stillTolerance(touch.q, a, b);
       Eigen::Index worst = 0;
-      const double moved = range.maxCoeff(&worst);
+      (range.array() / tolerance.array()).maxCoeff(&worst);
+      const double moved = range[worst];
       double peak_dps = 0;
       for (Eigen::Index i = a; i < b; ++i) {
         if (!saturated[static_cast<std::size_t>(i)]) peak_dps = std::max(peak_dps, motion_dps[static_cast<std::size_t>(i)]);
       }
-      if (moved > opt.still_tolerance_rad) {
+      if (moved > tolerance[worst]) {
         touch.flags.push_back("not_still");
         rec.flags.push_back(format("touch \"%s\": the window %.6g..%.6g s is not still: joint %ld (%s) moves %.4g rad; "
-                                   "expected < %g rad",
+                                   "expected < %.4g rad%s",
                                    ts.id.c_str(), w.start_s, w.end_s, static_cast<long>(worst + 1),
-                                   model.joints[static_cast<std::size_t>(worst)].name.c_str(), moved, opt.still_tolerance_rad));
+                                   model.joints[static_cast<std::size_t>(worst)].name.c_str(), moved, tolerance[worst],
+                                   tolerance[worst] > opt.still_tolerance_rad ? " (4σ of the gyros' own noise over the window)" : ""));
       } else if (peak_dps >= st.threshold_dps) {
         touch.flags.push_back("not_still");
         rec.flags.push_back(format("touch \"%s\": the window %.6g..%.6g s is not still: the gyro rates reach %.4g deg/s; "
