@@ -530,7 +530,11 @@ class GyroAdc final : public SensorPlugin {
       for (Eigen::Index i = from; i < to; ++i) ill_count += ill[static_cast<std::size_t>(i)];
       if (ill_count > 0) touch.flags.push_back("ill_conditioned");
       const Eigen::VectorXd range = block.colwise().maxCoeff() - block.colwise().minCoeff();
-      const Eigen::VectorXd tolerance = stillTolerance(touch.q, a, b);
+      // The noise allowance only where the fixed tolerance is exceeded (it costs a pass over the
+      // stream per gyro).
+      const Eigen::VectorXd tolerance = range.maxCoeff() > opt.still_tolerance_rad
+                                            ? stillTolerance(touch.q, a, b)
+                                            : Eigen::VectorXd::Constant(model.dof(), opt.still_tolerance_rad);
       Eigen::Index worst = 0;
       (range.array() / tolerance.array()).maxCoeff(&worst);
       const double moved = range[worst];
