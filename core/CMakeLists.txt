@@ -11,10 +11,20 @@ target_include_directories(kincal PUBLIC
 # Public headers include Eigen, nlohmann/json and Boost (config, DLL alias): PUBLIC.
 target_link_libraries(kincal
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json Boost::headers
-  PRIVATE kincal_warnings ${CMAKE_DL_LIBS} ${HDF5_C_LIBRARIES})
-# HDF5 for the result writer alone (core/src/results.cpp); no public header includes it.
-target_include_directories(kincal SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
-target_compile_definitions(kincal PRIVATE ${HDF5_C_DEFINITIONS})
+  PRIVATE kincal_warnings ${CMAKE_DL_LIBS})
+# HDF5 for the result file writer and reader alone, in a module next to libkincal.so that
+# core/src/hdf5_module.cpp opens at the first result file: libhdf5 brings ~30 libraries (curl,
+# ssh, Kerberos, LDAP) whose loading and relocation every process paid at start, fk included.
+# A program that writes or reads result files depends on it (add_dependencies), it links nothing.
+add_library(kincal_hdf5 MODULE ${CMAKE_CURRENT_SOURCE_DIR}/src/hdf5/result_file.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/hdf5/strings.cpp)
+target_link_libraries(kincal_hdf5 PRIVATE kincal kincal_warnings ${HDF5_C_LIBRARIES})
+target_include_directories(kincal_hdf5 SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+target_include_directories(kincal_hdf5 PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_definitions(kincal_hdf5 PRIVATE ${HDF5_C_DEFINITIONS})
+set_target_properties(kincal_hdf5 PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+install(TARGETS kincal_hdf5 LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 # OpenSSL's EVP declarations for core/src/sha256.cpp, which loads libcrypto at the first digest.
 target_include_directories(kincal SYSTEM PRIVATE ${OPENSSL_INCLUDE_DIR})
 target_include_directories(kincal PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)  # "lvm/parser.hpp"
@@ -43,7 +53,20 @@ add_executable(kincal_cli ${KINCAL_CLI_SOURCES})
 set_target_properties(kincal_cli PROPERTIES OUTPUT_NAME kincal RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
   INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_link_libraries(kincal_cli PRIVATE kincal Boost::program_options kincal_warnings)
-target_link_libraries(kincal_cli PRIVATE PkgConfig::MATIO)
+add_dependencies(kincal_cli kincal_hdf5)  # opened at run time, not linked
+# matio's header only: core/src/cli/export.cpp opens the library at the first .mat export (linked, it
+# and its libhdf5 would load with every command). Its soname from the library's file name.
+target_include_directories(kincal_cli SYSTEM PRIVATE ${MATIO_INCLUDE_DIRS})
+target_link_libraries(kincal_cli PRIVATE ${CMAKE_DL_LIBS})
+find_library(KINCAL_MATIO_LIBRARY NAMES matio HINTS ${MATIO_LIBRARY_DIRS})
+file(REAL_PATH "${KINCAL_MATIO_LIBRARY}" KINCAL_MATIO_REAL)
+get_filename_component(KINCAL_MATIO_REAL_NAME "${KINCAL_MATIO_REAL}" NAME)
+if(KINCAL_MATIO_REAL_NAME MATCHES "^(libmatio\\.so\\.[0-9]+)")
+  set(KINCAL_MATIO_SONAME ${CMAKE_MATCH_1})
+else()
+  set(KINCAL_MATIO_SONAME libmatio.so.11)  # Debian 12's libmatio11
+endif()
+target_compile_definitions(kincal_cli PRIVATE KINCAL_MATIO_SONAME="${KINCAL_MATIO_SONAME}")
 # kincal report runs the Python package python/kincal (installed to share/kincal/python).
 target_compile_definitions(kincal_cli PRIVATE KINCAL_PYTHON_SOURCE_DIR="${PROJECT_SOURCE_DIR}/python")
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/python/kincal DESTINATION ${CMAKE_INSTALL_DATADIR}/kincal/python

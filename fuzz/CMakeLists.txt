@@ -21,6 +21,7 @@ add_custom_command(OUTPUT ${KINCAL_FUZZ_DIR}/seeds.stamp
   COMMENT "Collecting the fuzz seed corpora")
 add_custom_target(kincal_fuzz_seeds DEPENDS ${KINCAL_FUZZ_DIR}/seeds.stamp)
 add_custom_target(kincal_fuzz ALL DEPENDS kincal_fuzz_seeds)
+add_dependencies(kincal_fuzz kincal_hdf5)  # the result file reader, opened at run time
 
 # kincal_add_fuzzer(NAME SOURCES...): the harness fuzz_NAME in build-fuzz/fuzz/.
 function(kincal_add_fuzzer name)

@@ -10,6 +10,7 @@ function(kincal_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBRARIES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES} ${ARG_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE kincal::core kincal_doctest_main kincal_warnings ${ARG_LIBRARIES})
+  add_dependencies(${name} kincal_hdf5)  # result files: the module core/src/hdf5_module.cpp opens
   target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models/builtin ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE
     KINCAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}"

@@ -82,22 +82,25 @@ void refuseInput(const std::string& path, const struct stat& st) {
 // filled (1) or holds a temporary's absolute name (2). The handler unlinks the names of the
 // slots in state 2 and calls _exit, both async-signal-safe.
 
+//
+// The states and the names are two arrays, both initialised at compile time (zero, in .bss): a
+// process touches the 2 KB of states and a name's page only when it makes a temporary. (One array
+// of {state, name} slots was initialised at start-up, one page per slot: 512 page faults, about
+// half the CPU time of `kincal --version`.)
+
 constexpr int kSlots = 512;
 constexpr std::size_t kNameMax = 4096;
-struct Slot {
-  std::atomic<int> state{0};
-  char name[kNameMax];
-};
-Slot g_slots[kSlots];
+constinit std::atomic<int> g_slot_state[kSlots]{};
+constinit char g_slot_name[kSlots][kNameMax]{};
 static_assert(std::atomic<int>::is_always_lock_free, "the signal handler needs lock-free atomics");
 
 int claimSlot(const std::string& absolute) {
   if (absolute.size() >= kNameMax) return -1;
   for (int i = 0; i < kSlots; ++i) {
     int expected = 0;
-    if (g_slots[i].state.compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
-      std::memcpy(g_slots[i].name, absolute.c_str(), absolute.size() + 1);
-      g_slots[i].state.store(2, std::memory_order_release);
+    if (g_slot_state[i].compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
+      std::memcpy(g_slot_name[i], absolute.c_str(), absolute.size() + 1);
+      g_slot_state[i].store(2, std::memory_order_release);
       return i;
     }
   }
@@ -105,12 +108,12 @@ int claimSlot(const std::string& absolute) {
 }
 
 void releaseSlot(int slot) {
-  if (slot >= 0) g_slots[slot].state.store(0, std::memory_order_release);
+  if (slot >= 0) g_slot_state[slot].store(0, std::memory_order_release);
 }
 
 extern "C" void removeTemporariesAndExit(int signal_number) {
-  for (auto& slot : g_slots) {
-    if (slot.state.load(std::memory_order_acquire) == 2) ::unlink(slot.name);
+  for (int i = 0; i < kSlots; ++i) {
+    if (g_slot_state[i].load(std::memory_order_acquire) == 2) ::unlink(g_slot_name[i]);
   }
   ::_exit(128 + signal_number);
 }

@@ -1,5 +1,6 @@
 // kincal export: a result file as CSV tables, one JSON document, a MATLAB .mat file (through
 // matio, MAT 5), or the calibrated subject as a dh_table model file with the values' σ.
+#include <dlfcn.h>
 #include <matio.h>
 
 #include <boost/program_options.hpp>
@@ -9,6 +10,7 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <type_traits>
 
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
@@ -249,8 +251,49 @@ ojson exportJson(const ResultGroup& root, const std::string& file) {
 
 // --- MATLAB .mat (MAT 5, matio) -------------------------------------------------------------------
 
+/// matio's functions, from the library opened at the first .mat export: linked, libmatio (and the
+/// libhdf5 it links, with its ~30 libraries) would be loaded by every kincal process.
+struct Matio {
+  decltype(&Mat_VarFree) VarFree = nullptr;
+  decltype(&Mat_VarCreate) VarCreate = nullptr;
+  decltype(&Mat_VarSetCell) VarSetCell = nullptr;
+  decltype(&Mat_VarCreateStruct) VarCreateStruct = nullptr;
+  decltype(&Mat_VarSetStructFieldByName) VarSetStructFieldByName = nullptr;
+  decltype(&Mat_CreateVer) CreateVer = nullptr;
+  decltype(&Mat_VarWrite) VarWrite = nullptr;
+  decltype(&Mat_Close) Close = nullptr;
+};
+
+const Matio& matio() {
+  static const Matio m = [] {
+    void* handle = dlopen(KINCAL_MATIO_SONAME, RTLD_NOW | RTLD_LOCAL);  // kept until exit
+    if (handle == nullptr) {
+      const char* why = dlerror();
+      throw IoError(std::string(KINCAL_MATIO_SONAME) + ": cannot load matio for the .mat export: " + (why ? why : "?") +
+                    " (hint: install matio's library, Debian's libmatio11)");
+    }
+    Matio out;
+    bool found = true;
+    auto get = [&](auto& fn, const char* name) {
+      fn = reinterpret_cast<std::remove_reference_t<decltype(fn)>>(dlsym(handle, name));
+      found = found && fn != nullptr;
+    };
+    get(out.VarFree, "Mat_VarFree");
+    get(out.VarCreate, "Mat_VarCreate");
+    get(out.VarSetCell, "Mat_VarSetCell");
+    get(out.VarCreateStruct, "Mat_VarCreateStruct");
+    get(out.VarSetStructFieldByName, "Mat_VarSetStructFieldByName");
+    get(out.CreateVer, "Mat_CreateVer");
+    get(out.VarWrite, "Mat_VarWrite");
+    get(out.Close, "Mat_Close");
+    if (!found) throw IoError(std::string(KINCAL_MATIO_SONAME) + ": a matio function is missing (expected matio 1.5)");
+    return out;
+  }();
+  return m;
+}
+
 struct MatVarDeleter {
-  void operator()(matvar_t* v) const { Mat_VarFree(v); }
+  void operator()(matvar_t* v) const { matio().VarFree(v); }
 };
 using MatVar = std::unique_ptr<matvar_t, MatVarDeleter>;
 
@@ -259,20 +302,20 @@ using MatVar = std::unique_ptr<matvar_t, MatVarDeleter>;
 MatVar matDouble(const char* name, const Eigen::MatrixXd& m) {
   std::size_t dims[2] = {static_cast<std::size_t>(m.rows()), static_cast<std::size_t>(m.cols())};
   Eigen::MatrixXd colmajor = m;  // Eigen's default storage is column-major, as MATLAB's
-  return MatVar(Mat_VarCreate(name, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, colmajor.data(), 0));
+  return MatVar(matio().VarCreate(name, MAT_C_DOUBLE, MAT_T_DOUBLE, 2, dims, colmajor.data(), 0));
 }
 
 MatVar matString(const char* name, const std::string& s) {
   std::size_t dims[2] = {1, s.size()};
   std::string copy = s;
   // MAT 5 char arrays of UTF-8 bytes; plain ASCII everywhere kincal writes names.
-  return MatVar(Mat_VarCreate(name, MAT_C_CHAR, MAT_T_UTF8, 2, dims, copy.data(), 0));
+  return MatVar(matio().VarCreate(name, MAT_C_CHAR, MAT_T_UTF8, 2, dims, copy.data(), 0));
 }
 
 MatVar matCell(const char* name, const std::vector<std::string>& items) {
   std::size_t dims[2] = {items.size(), 1};
-  matvar_t* cell = Mat_VarCreate(name, MAT_C_CELL, MAT_T_CELL, 2, dims, nullptr, 0);
-  for (std::size_t i = 0; i < items.size(); ++i) Mat_VarSetCell(cell, static_cast<int>(i), matString(nullptr, items[i]).release());
+  matvar_t* cell = matio().VarCreate(name, MAT_C_CELL, MAT_T_CELL, 2, dims, nullptr, 0);
+  for (std::size_t i = 0; i < items.size(); ++i) matio().VarSetCell(cell, static_cast<int>(i), matString(nullptr, items[i]).release());
   return MatVar(cell);
 }
 
@@ -281,8 +324,8 @@ MatVar matStruct(const char* name, std::vector<std::pair<std::string, MatVar>> f
   std::vector<const char*> names;
   for (const auto& f : fields) names.push_back(f.first.c_str());
   std::size_t dims[2] = {1, 1};
-  matvar_t* s = Mat_VarCreateStruct(name, 2, dims, names.data(), static_cast<unsigned>(names.size()));
-  for (auto& f : fields) Mat_VarSetStructFieldByName(s, f.first.c_str(), 0, f.second.release());
+  matvar_t* s = matio().VarCreateStruct(name, 2, dims, names.data(), static_cast<unsigned>(names.size()));
+  for (auto& f : fields) matio().VarSetStructFieldByName(s, f.first.c_str(), 0, f.second.release());
   return MatVar(s);
 }
 
@@ -290,11 +333,11 @@ void exportMat(const ResultGroup& root, const std::string& file, const fs::path&
   if (fs::exists(path) && !force) throw IoError(path.string() + ": exists already; expected a new file (hint: --force to overwrite)");
   const std::string tmp = path.string() + ".tmp";
   fs::remove(tmp);
-  mat_t* mat = Mat_CreateVer(tmp.c_str(), "kincal export (MAT 5, matio)", MAT_FT_MAT5);
+  mat_t* mat = matio().CreateVer(tmp.c_str(), "kincal export (MAT 5, matio)", MAT_FT_MAT5);
   if (!mat) throw IoError(tmp + ": cannot create the .mat file");
   bool ok = true;
   auto write = [&](MatVar v) {
-    if (!v || Mat_VarWrite(mat, v.get(), MAT_COMPRESSION_NONE) != 0) ok = false;
+    if (!v || matio().VarWrite(mat, v.get(), MAT_COMPRESSION_NONE) != 0) ok = false;
   };
   try {
     if (root.group("/trajectory")) {
@@ -338,11 +381,11 @@ void exportMat(const ResultGroup& root, const std::string& file, const fs::path&
     if (const auto q = readStatus(root)) write(matCell("status_reasons", q->reasonLines()));
     write(matString("frame", "base frame: the foot/floor frame, z up, +y forward (towards the ball); mm"));
   } catch (...) {
-    Mat_Close(mat);
+    matio().Close(mat);
     fs::remove(tmp);
     throw;
   }
-  if (Mat_Close(mat) != 0) ok = false;
+  if (matio().Close(mat) != 0) ok = false;
   if (!ok) {
     fs::remove(tmp);
     throw IoError(path.string() + ": matio could not write a variable");

@@ -1,5 +1,6 @@
-// Variable-length strings read without libhdf5's global heap code (see kincal/hdf5_strings.hpp).
-#include "kincal/hdf5_strings.hpp"
+// Variable-length strings read without libhdf5's global heap code (see kincal/hdf5_strings.hpp), in
+// the HDF5 module (core/src/hdf5/module.hpp).
+#include "hdf5/module.hpp"
 
 #include <fcntl.h>
 #include <hdf5.h>
@@ -247,6 +248,8 @@ class Reader {
 
 }  // namespace
 
+namespace hdf5 {
+
 std::vector<std::string> readVariableLengthStrings(const std::string& path, std::int64_t id, bool is_attribute,
                                                    std::size_t count, const std::string& object) {
   if (count == 0) return {};
@@ -282,4 +285,5 @@ std::vector<std::string> readVariableLengthStrings(const std::string& path, std:
   return out;
 }
 
+}  // namespace hdf5
 }  // namespace kincal
