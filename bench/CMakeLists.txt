@@ -20,3 +20,6 @@ add_dependencies(bench_ingest kincal_sensor_gyro_adc kincal_cli)
 add_executable(bench_linalg bench_linalg.cpp)
 target_link_libraries(bench_linalg PRIVATE kincal::core kincal_warnings benchmark::benchmark)
 target_include_directories(bench_linalg PRIVATE ${CMAKE_SOURCE_DIR}/plugins/models/builtin ${CMAKE_CURRENT_SOURCE_DIR})
+
+# The machine's floor for a C++ process (one line through iostream), beside kincal's start-up.
+add_executable(bench_cxx_floor bench_cxx_floor.cpp)

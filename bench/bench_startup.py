@@ -4,10 +4,14 @@ here from wait4() with microsecond resolution instead of /usr/bin/time's 10 ms),
 the commands interleaved at random so that a busy spell of the shared machine falls on all alike.
 
 The baseline, measured in the same run: `kincal plugins` (every plugin loaded, as every command
-did before it loaded only the plugins it names) with libhdf5 preloaded (the core library linked
-HDF5, and with it ~30 libraries, before the result file code became a module loaded at first use).
+did before it loaded only the plugins it names) with libhdf5 and libmatio preloaded (the core
+library linked HDF5, and with it ~30 libraries, before the result file code became a module opened
+at the first result file; the command line linked matio, which links HDF5 too). fk and identify
+are also run with the two preloaded ("linked"): what this change alone saves. CXX_FLOOR, when
+given, is a C++ program that prints one line through iostream (bench_cxx_floor): what any C++
+process costs on this machine (exec, the loader, libstdc++'s relocations and start-up).
 
-Usage: bench_startup.py KINCAL WORK_DIR OUT.json [RUNS]
+Usage: bench_startup.py KINCAL WORK_DIR OUT.json [RUNS] [CXX_FLOOR]
 """
 import json
 import os
@@ -38,14 +42,23 @@ touches_path = os.path.join(work, "touches4.json")
 with open(touches_path, "w") as f:
     json.dump({"touches": touches}, f)
 
-hdf5 = "/usr/lib/x86_64-linux-gnu/libhdf5_serial.so.103"  # Debian 12's
+# Debian 12's libhdf5 and matio, which libkincal and the command line linked before.
+linked = [f for f in ("/usr/lib/x86_64-linux-gnu/libhdf5_serial.so.103", "/usr/lib/x86_64-linux-gnu/libmatio.so.11")
+          if os.path.exists(f)]
+preload = {"LD_PRELOAD": ":".join(linked)} if linked else {}
+fk = [kincal, "fk", "--model", "dh6", "--q", "0,0,0,0,0,0"]
+identify = [kincal, "identify", "--model", "dh6", "--touches", touches_path]
 commands = {
     "version": ([kincal, "--version"], {}),
-    "fk": ([kincal, "fk", "--model", "dh6", "--q", "0,0,0,0,0,0"], {}),
-    "identify": ([kincal, "identify", "--model", "dh6", "--touches", touches_path], {}),
+    "fk": (fk, {}),
+    "identify": (identify, {}),
+    "fk_linked": (fk, preload),
+    "identify_linked": (identify, preload),
     "plugins": ([kincal, "plugins"], {}),
-    "baseline": ([kincal, "plugins"], {"LD_PRELOAD": hdf5} if os.path.exists(hdf5) else {}),
+    "baseline": ([kincal, "plugins"], preload),
 }
+if len(sys.argv) > 5:
+    commands["cxx_floor"] = ([sys.argv[5]], {})
 cpu = {name: [] for name in commands}
 order = [name for name in commands for _ in range(runs)]
 random.Random(1).shuffle(order)

@@ -23,8 +23,9 @@ KINCAL_BENCH_SESSION="$out/ingest/ingest60/session.json" "$build/bench/bench_ing
 "$build/bench/bench_linalg" --benchmark_repetitions=3 --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
   --benchmark_report_aggregates_only=true \
   --benchmark_format=json --benchmark_out="$out/linalg.json" --benchmark_out_format=json >/dev/null
-# Whole-process CPU time of fk and identify (and the baseline: every plugin and HDF5 loaded).
-/usr/bin/python3 "$here/../bench/bench_startup.py" "$build/kincal" "$out/startup" "$out/startup.json"
+# Whole-process CPU time of fk and identify (and the baseline: every plugin, HDF5 and matio loaded;
+# the machine's floor: a C++ program that prints one line).
+/usr/bin/python3 "$here/../bench/bench_startup.py" "$build/kincal" "$out/startup" "$out/startup.json" 30 "$build/bench/bench_cxx_floor"
 # kincal batch end to end (200 generated sessions, -j 1 and -j 2), when the command exists.
 if "$build/kincal" batch --help >/dev/null 2>&1; then
   mkdir -p "$out/batch"

@@ -88,8 +88,11 @@ THROUGHPUT = [
 STARTUP = [
     ("kincal fk --model dh6 (process, CPU)", "fk", 8.0),
     ("kincal identify, 4 touches (process, CPU)", "identify", 12.0),
+    ("  fk, libhdf5 + libmatio preloaded (linked)", "fk_linked", None),
+    ("  identify, the same preloaded (linked)", "identify_linked", None),
     ("  kincal --version (process floor, CPU)", "version", None),
     ("  kincal plugins (every plugin, CPU)", "plugins", None),
+    ("  C++ hello, iostream (machine floor, CPU)", "cxx_floor", None),
 ]
 
 medians = {}
@@ -148,12 +151,16 @@ if "gyroAdcSession" in medians:
 if startup:
     base = startup["baseline"]["cpu_ms"]
     for what, key, bound in STARTUP:
+        if key not in startup:
+            continue
         ms = startup[key]["cpu_ms"]
         line = f"{what:42} {ms:7.2f} ms {base:7.2f} ms   baseline {base / ms:7.2f}x"
+        if key == "cxx_floor":  # not kincal: no ratio
+            line = f"{what:42} {ms:7.2f} ms"
         if bound:
             line += f"  <={bound:.0f} ms " + ("ok" if ms <= bound else f"MISSED ({ms / bound:.1f}x over)")
         print(line)
-    print(f"{'  (baseline: every plugin + libhdf5, as before; median of ' + str(startup['fk']['runs']) + ' runs)':42}")
+    print(f"{'  (baseline: every plugin + libhdf5 + libmatio, as before; median of ' + str(startup['fk']['runs']) + ' runs)':42}")
 if batch:
     j1, j2, small = batch["j1_200"], batch["j2_200"], batch["j1_50"]
     print(f"{'kincal batch, 200 sessions, -j 1':42} {j1['seconds']:8.2f} s {200 / j1['seconds']:8.1f} sessions/s"
