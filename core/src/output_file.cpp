@@ -81,7 +81,6 @@ void refuseInput(const std::string& path, const struct stat& st) {
 // A fixed table the handler can read without locks or allocation: a slot is free (0), being
 // filled (1) or holds a temporary's absolute name (2). The handler unlinks the names of the
 // slots in state 2 and calls _exit, both async-signal-safe.
-
 //
 // The states and the names are two arrays, both initialised at compile time (zero, in .bss): a
 // process touches the 2 KB of states and a name's page only when it makes a temporary. (One array
