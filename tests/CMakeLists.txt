@@ -61,5 +61,6 @@ add_test(NAME test_bad_input COMMAND ${KINCAL_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOU
 # Output files under concurrency, signals, a file size limit and a held HDF5 lock.
 add_test(NAME test_output_safety COMMAND ${KINCAL_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_output_safety.py
          $<TARGET_FILE:kincal_cli> ${CMAKE_SOURCE_DIR})
+kincal_add_test(test_isolated SOURCES test_isolated.cpp)  # work in a child with limits (kincal/isolated.hpp)
 kincal_add_test(test_output_file SOURCES test_output_file.cpp LIBRARIES ${HDF5_C_LIBRARIES})
 target_include_directories(test_output_file SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})

@@ -8,6 +8,7 @@
 #include "hdf5/module.hpp"
 #include "kincal/error.hpp"
 #include "kincal/hdf5_strings.hpp"
+#include "kincal/isolated.hpp"
 #include "kincal/output_file.hpp"
 #include "kincal/results.hpp"
 
@@ -63,7 +64,12 @@ const Hdf5Module& hdf5Module() {
 
 void writeResultFile(OutputFile& out, const ResultGroup& root) {
   std::vector<char> image;
-  hdf5Module().image(out.path(), root, image);
+  {
+    // libhdf5's lock is taken while the image is built: no child is forked meanwhile
+    // (kincal/isolated.hpp; a child forked then would wait for that lock forever).
+    const std::lock_guard<std::mutex> fork_guard(childForkMutex());
+    hdf5Module().image(out.path(), root, image);
+  }
   out.write(image.data(), image.size());
   out.commit();
 }
@@ -73,7 +79,7 @@ void writeResultFile(const std::string& path, const ResultGroup& root, bool forc
   writeResultFile(out, root);
 }
 
-ResultGroup readResultFile(const std::string& path) {
+ResultGroup readResultFileInProcess(const std::string& path) {
   ResultGroup root;
   hdf5Module().read(path, root);
   return root;

@@ -74,8 +74,19 @@ void writeResultFile(const std::string& path, const ResultGroup& root, bool forc
 void writeResultFile(OutputFile& out, const ResultGroup& root);
 
 /// Reads an HDF5 file (groups, datasets, attributes of numbers and strings) into a tree. Throws
-/// IoError naming the file, the object and the HDF5 error stack.
+/// IoError naming the file, the object and the HDF5 error stack. The file is read in a child
+/// process with resource limits (kincal/isolated.hpp; readResultFileInProcess there, the tree sent
+/// back through encodeResultTree): a file that crashes libhdf5, or passes a limit, is InputError
+/// `PATH: not a readable kincal result (libhdf5 crashed while reading it: SIGSEGV)`.
 ResultGroup readResultFile(const std::string& path);
+
+/// What readResultFile does in its child, in this process: for the fuzz harness and the child.
+ResultGroup readResultFileInProcess(const std::string& path);
+
+/// A tree as bytes and back (a private format of this build: the answer of a reading child).
+/// decodeResultTree throws Error on bytes that are not one.
+std::string encodeResultTree(const ResultGroup& root);
+ResultGroup decodeResultTree(const std::string& bytes);
 
 /// A tolerance for the values whose path matches `pattern` (a glob: `*` any characters, `?` one;
 /// matched against the object path `/group/name`, `/group/@attribute`, and each element's named

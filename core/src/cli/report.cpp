@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "kincal/error.hpp"
+#include "kincal/results.hpp"
 #include "quality_cli.hpp"
 
 namespace po = boost::program_options;
@@ -40,6 +41,25 @@ fs::path pythonPackageDir() {
   throw IoError("kincal report: the Python package kincal (report.py) was not found; looked in " + list);
 }
 
+/// h5py reads through the same libhdf5 that crashes on some damaged files: every file the report
+/// will open (the result; a batch's summary.h5 and the results it names that exist) is read first
+/// by kincal's reader, in its child process (kincal/isolated.hpp), so such a file is an error
+/// naming it (exit 2) before Python starts.
+void preReadForReport(const std::string& input) {
+  if (!fs::is_directory(input)) {
+    (void)readResultFile(input);
+    return;
+  }
+  const fs::path summary = fs::path(input) / "summary.h5";
+  if (!fs::exists(summary)) return;  // report.py names what is missing
+  const ResultGroup root = readResultFile(summary.string());
+  const ResultValue* results = root.dataset("/summary/results");
+  if (!results) return;
+  for (const std::string& name : results->strings) {
+    if (!name.empty() && fs::is_regular_file(fs::path(input) / name)) (void)readResultFile((fs::path(input) / name).string());
+  }
+}
+
 }  // namespace
 
 int reportCommand(const Args& args) {
@@ -58,6 +78,7 @@ int reportCommand(const Args& args) {
   if (!vm.count("input")) throw UsageError{"RESULT.h5 or BATCH_DIR is required"};
   const std::string input = vm["input"].as<std::string>();
   if (!fs::exists(input)) throw InputError(input + ": no such file or folder");
+  preReadForReport(input);
   const fs::path dir = pythonPackageDir();
   const char* env_python = std::getenv("KINCAL_PYTHON");
   const std::string python = env_python && *env_python ? env_python : "/usr/bin/python3";

@@ -20,7 +20,9 @@
 #include "kincal/format.hpp"
 #include "kincal/hdf5_strings.hpp"
 #include "kincal/input_file.hpp"
+#include "kincal/isolated.hpp"
 #include "kincal/lvm.hpp"
+#include "kincal/results.hpp"
 #include "kincal/sensor_plugin.hpp"
 #include "kincal/session.hpp"
 #include "kincal/sha256.hpp"
@@ -188,6 +190,52 @@ class H5File {
   std::string path_;
   std::uint64_t bytes_;
   Handle file_;
+};
+
+/// The objects file_replay reads, read by H5File in a child process (kincal/isolated.hpp: a file
+/// that crashes libhdf5 becomes an error naming it) and handed over as a tree.
+class Hdf5Objects {
+ public:
+  explicit Hdf5Objects(const std::string& path) {
+    const std::string bytes = runInChild(
+        [&] {
+          const H5File h5(path);
+          ResultGroup tree;
+          for (const char* object : {"/input/touches/q", "/input/touches/ids", "/input/touches/targets",
+                                     "/input/touches/q_spread", "/input/touches/t", "/trajectory/t", "/trajectory/q"}) {
+            const std::string name(object);
+            if (!h5.exists(name)) continue;
+            ResultGroup* g = &tree;
+            for (std::size_t at = 1, next; (next = name.find('/', at)) != std::string::npos; at = next + 1) {
+              g = &g->groups[name.substr(at, next - at)];
+            }
+            ResultValue& v = g->datasets[name.substr(name.rfind('/') + 1)];
+            if (name == "/input/touches/ids") {
+              v = ResultValue::stringList(h5.strings(name));
+            } else {
+              v = ResultValue::matrix(h5.matrix(name), "");
+            }
+          }
+          return encodeResultTree(tree);
+        },
+        defaultChildLimits(), {path + ": not a readable HDF5 recording", "libhdf5"});
+    tree_ = decodeResultTree(bytes);
+  }
+  bool exists(const std::string& object) const { return tree_.dataset(object) != nullptr; }
+  /// rows × cols as H5File::matrix read it (1-D: n × 1).
+  Eigen::MatrixXd matrix(const std::string& object) const {
+    const ResultValue& v = *tree_.dataset(object);
+    const auto rows = static_cast<Eigen::Index>(v.dims.at(0)), cols = static_cast<Eigen::Index>(v.dims.at(1));
+    Eigen::MatrixXd m(rows, cols);
+    for (Eigen::Index r = 0; r < rows; ++r) {
+      for (Eigen::Index c = 0; c < cols; ++c) m(r, c) = v.numbers[static_cast<std::size_t>(r * cols + c)];
+    }
+    return m;
+  }
+  std::vector<std::string> strings(const std::string& object) const { return tree_.dataset(object)->strings; }
+
+ private:
+  ResultGroup tree_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -378,7 +426,7 @@ class FileReplay final : public SensorPlugin {
 
   static void readHdf5(const ModelDescription& model, const std::string& path, Recording& rec) {
     rec.files.push_back({path, sha256Hex(readFileBytes(path))});
-    const H5File h5(path);
+    const Hdf5Objects h5(path);
     const int dof = model.dof();
     if (h5.exists("/input/touches/q")) {
       const Eigen::MatrixXd q = h5.matrix("/input/touches/q");
