@@ -7,7 +7,7 @@
 #include <cstdint>
 
 #include "../core/src/cli/identify.cpp"
-#include "../plugins/models/builtin_models.hpp"
+#include "../plugins/models/builtin/builtin_models.hpp"
 #include "fuzz_support.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
