@@ -16,7 +16,7 @@ CASES = [
     Case("report: missing input", ["report", "{d}/none.h5", "-o", "{d}/r.html"], 2, "none.h5: no such file or folder"),
     Case("report: a folder without summary.h5", ["report", "{d}/empty"], 2, "no summary.h5",
          files={"empty": directory()}),
-    Case("report: not an HDF5 file", ["report", "{d}/r.h5", "-o", "{d}/r.html"], 2, "r.h5: cannot read",
+    Case("report: not an HDF5 file", ["report", "{d}/r.h5", "-o", "{d}/r.html"], 2, "r.h5: not an HDF5 file",
          files={"r.h5": "not hdf5\n"}),
     Case("batch: unknown --fail-on", ["batch", "{d}/ds", "-o", "{d}/out", "--fail-on", "sometimes"], 2,
          '--fail-on: expected none, warning or failed, got "sometimes"', files={"ds": directory()}),
