@@ -2,6 +2,7 @@
 // the commit under a folder lock (see kincal/output_file.hpp).
 #include "kincal/output_file.hpp"
 
+#include <dirent.h>
 #include <fcntl.h>
 #include <sys/file.h>
 #include <sys/stat.h>
@@ -110,9 +111,42 @@ void releaseSlot(int slot) {
   if (slot >= 0) g_slot_state[slot].store(0, std::memory_order_release);
 }
 
+// The private temporary folders (noteTemporaryFolder), in a table of the same kind.
+constexpr int kFolderSlots = 64;
+Slot g_folder_slots[kFolderSlots];
+
+/// Removes `name` (in the folder `parent`) and, when it is a folder, what it holds, `depth` levels
+/// at most, with system calls alone (async-signal-safe, no allocation). Another thread may still
+/// add files while this runs: a folder is listed again until it is empty, three times at most.
+void removeTreeAt(int parent, const char* name, int depth) {
+  if (::unlinkat(parent, name, 0) == 0 || errno == ENOENT) return;
+  if (depth > 8) return;
+  const int fd = ::openat(parent, name, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+  if (fd < 0) return;
+  for (int pass = 0; pass < 3; ++pass) {
+    ::lseek(fd, 0, SEEK_SET);
+    alignas(8) char buffer[2048];
+    ssize_t n;
+    while ((n = ::getdents64(fd, buffer, sizeof buffer)) > 0) {
+      for (ssize_t at = 0; at < n;) {
+        const auto* entry = reinterpret_cast<const struct dirent64*>(buffer + at);
+        at += entry->d_reclen;
+        const char* child = entry->d_name;
+        if (child[0] == '.' && (child[1] == '\0' || (child[1] == '.' && child[2] == '\0'))) continue;
+        removeTreeAt(fd, child, depth + 1);
+      }
+    }
+    if (::unlinkat(parent, name, AT_REMOVEDIR) == 0 || errno != ENOTEMPTY) break;
+  }
+  ::close(fd);
+}
+
 extern "C" void removeTemporariesAndExit(int signal_number) {
   for (int i = 0; i < kSlots; ++i) {
     if (g_slot_state[i].load(std::memory_order_acquire) == 2) ::unlink(g_slot_name[i]);
+  }
+  for (auto& slot : g_folder_slots) {
+    if (slot.state.load(std::memory_order_acquire) == 2) removeTreeAt(AT_FDCWD, slot.name, 0);
   }
   ::_exit(128 + signal_number);
 }
@@ -361,6 +395,23 @@ void prepareOutputFolder(const std::string& folder) {
   std::error_code ec;
   fs::create_directories(p, ec);
   if (ec) throw IoError(folder + ": " + ec.message() + ": cannot create the folder");
+}
+
+int noteTemporaryFolder(const std::string& folder) {
+  if (folder.empty() || folder[0] != '/' || folder.size() >= kNameMax) return -1;
+  for (int i = 0; i < kFolderSlots; ++i) {
+    int expected = 0;
+    if (g_folder_slots[i].state.compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
+      std::memcpy(g_folder_slots[i].name, folder.c_str(), folder.size() + 1);
+      g_folder_slots[i].state.store(2, std::memory_order_release);
+      return i;
+    }
+  }
+  return -1;
+}
+
+void forgetTemporaryFolder(int entry) {
+  if (entry >= 0 && entry < kFolderSlots) g_folder_slots[entry].state.store(0, std::memory_order_release);
 }
 
 void installOutputSignalHandlers() {

@@ -2,7 +2,9 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -10,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "kincal/config.hpp"
 #include "kincal/lvm.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/registry.hpp"
@@ -68,6 +71,41 @@ std::map<std::string, std::string> labviewHeader(const std::string& path) {
     if (it != table.header.end()) out[tag] = it->second;
   }
   return out;
+}
+
+/// The plugins of `used` (kind, name) as the default plugin folders and `plugin_dirs` hold them:
+/// `plugin_kinds`, `plugins` ("name version"), `plugin_files`, `plugin_sha256` and, when
+/// `result_file` is given, `plugin_files_relative`. A name found nowhere is left out.
+void addPlugins(const std::vector<std::pair<PluginKind, std::string>>& used, const std::vector<std::string>& plugin_dirs,
+                const std::string& result_file, ResultGroup& p) {
+  std::error_code ec;
+  std::vector<std::string> kinds, names, files, digests;
+  PluginRegistry registry;
+  try {
+    registry.scanDefault();
+    for (const auto& d : plugin_dirs) registry.scan(d, false);
+  } catch (const std::exception&) {
+    // What could be scanned is listed.
+  }
+  for (const auto& [kind, name] : used) {
+    if (name.empty()) continue;
+    for (const auto& r : registry.plugins()) {
+      if (r.kind != kind || r.name != name) continue;
+      kinds.push_back(kind == PluginKind::kModel ? "model" : kind == PluginKind::kSensor ? "sensor" : "solver");
+      names.push_back(name + " " + r.version);
+      files.push_back(fs::absolute(r.file, ec).string());
+      digests.push_back(fileSha256(r.file));
+    }
+  }
+  p.datasets["plugin_kinds"] = ResultValue::stringList(kinds);
+  p.datasets["plugins"] = ResultValue::stringList(names);
+  p.datasets["plugin_files"] = ResultValue::stringList(files);
+  p.datasets["plugin_sha256"] = ResultValue::stringList(digests);
+  if (!result_file.empty()) {
+    std::vector<std::string> relative;
+    for (const auto& f : files) relative.push_back(relativeTo(f, result_file));
+    p.datasets["plugin_files_relative"] = ResultValue::stringList(relative);
+  }
 }
 
 /// Units of one estimated value by its name (lengths by the model).
@@ -130,6 +168,78 @@ ResultGroup processProvenance() {
   return p;
 }
 
+ResultGroup configProvenance(const nlohmann::json& config, const std::string& config_file,
+                             const std::string& result_file, const std::vector<std::string>& solvers) {
+  ResultGroup p = processProvenance();
+  std::error_code ec;
+  std::vector<std::string> dirs;
+  if (config.is_object() && config.contains("plugin_dirs") && config["plugin_dirs"].is_array()) {
+    for (const auto& d : config["plugin_dirs"]) {
+      if (d.is_string()) dirs.push_back(d.get<std::string>());
+    }
+  }
+  PluginRegistry registry;
+  try {
+    registry.scanDefault();
+    for (const auto& d : dirs) registry.scan(d, false);
+  } catch (const std::exception&) {
+    // The names are then checked against what could be scanned.
+  }
+  // The config as `kincal config --defaults` resolves it.
+  std::vector<std::string> problems;
+  try {
+    const KnownPlugins known{registry.names(PluginKind::kModel), registry.names(PluginKind::kSolver),
+                             registry.names(PluginKind::kSensor)};
+    const RunConfig c = parseRunConfig(config, known, problems);
+    if (problems.empty()) p.attributes["config_resolved"] = ResultValue::text(resolvedConfig(c, config).dump(2));
+  } catch (const std::exception& e) {
+    problems.push_back(e.what());
+  }
+  if (!problems.empty()) {
+    std::string joined;
+    for (const auto& line : problems) joined += (joined.empty() ? "" : "\n") + line;
+    p.attributes["config_resolved_problems"] = ResultValue::text(joined);
+  }
+  if (!config_file.empty() && fs::is_regular_file(config_file, ec)) {
+    p.attributes["config_file"] = ResultValue::text(fs::absolute(config_file, ec).lexically_normal().string());
+    if (!result_file.empty()) p.attributes["config_file_relative"] = ResultValue::text(relativeTo(config_file, result_file));
+  }
+  if (!result_file.empty()) {
+    p.attributes["result_file"] = ResultValue::text(fs::absolute(result_file, ec).lexically_normal().string());
+  }
+  // The plugins the config names, then the other solvers, each once.
+  std::vector<std::pair<PluginKind, std::string>> used;
+  auto use = [&](PluginKind kind, const std::string& name) {
+    if (!name.empty() && std::find(used.begin(), used.end(), std::make_pair(kind, name)) == used.end()) {
+      used.emplace_back(kind, name);
+    }
+  };
+  for (const auto& [kind, key] : std::vector<std::pair<PluginKind, const char*>>{
+           {PluginKind::kModel, "model"}, {PluginKind::kSensor, "sensor"}, {PluginKind::kSolver, "solver"}}) {
+    if (config.is_object() && config.contains(key) && config[key].is_object() && config[key].contains("plugin") &&
+        config[key]["plugin"].is_string()) {
+      use(kind, config[key]["plugin"].get<std::string>());
+    }
+  }
+  for (const auto& s : solvers) use(PluginKind::kSolver, s);
+  addPlugins(used, dirs, result_file, p);
+  return p;
+}
+
+void stampResultRoot(ResultGroup& root) {
+  auto& a = root.attributes;
+  if (!a.count("kincal_version")) a["kincal_version"] = ResultValue::text(KINCAL_VERSION);
+  if (!a.count("schema_version")) a["schema_version"] = ResultValue::integer(kConfigSchemaVersion);
+  if (!a.count("created_utc")) {
+    const std::time_t now = std::time(nullptr);
+    std::tm tm{};
+    gmtime_r(&now, &tm);
+    char buffer[32];
+    std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    a["created_utc"] = ResultValue::text(buffer);
+  }
+}
+
 std::string relativeTo(const std::string& path, const std::string& result_file) {
   std::error_code ec;
   const fs::path file = fs::absolute(path, ec).lexically_normal();
@@ -175,38 +285,10 @@ void addProvenance(const RunResult& run, ResultGroup& root, const std::string& r
     r.attributes["source"] = ResultValue::text("the LabVIEW file header (Date, Time, Operator, Description, Project) as written");
   }
   // The plugins the run used, their files and digests.
-  {
-    std::vector<std::string> kinds, names, files, digests;
-    PluginRegistry registry;
-    try {
-      registry.scanDefault();
-      for (const auto& d : run.config.plugin_dirs) registry.scan(d, false);
-    } catch (const std::exception&) {
-      // What could be scanned is listed; the run itself scanned successfully.
-    }
-    const std::pair<PluginKind, std::string> used[] = {{PluginKind::kModel, run.config.model.plugin},
-                                                        {PluginKind::kSensor, run.config.sensor.plugin},
-                                                        {PluginKind::kSolver, run.config.solver.plugin}};
-    for (const auto& [kind, name] : used) {
-      if (name.empty()) continue;
-      for (const auto& r : registry.plugins()) {
-        if (r.kind != kind || r.name != name) continue;
-        kinds.push_back(kind == PluginKind::kModel ? "model" : kind == PluginKind::kSensor ? "sensor" : "solver");
-        names.push_back(name + " " + r.version);
-        files.push_back(fs::absolute(r.file, ec).string());
-        digests.push_back(fileSha256(r.file));
-      }
-    }
-    p.datasets["plugin_kinds"] = ResultValue::stringList(kinds);
-    p.datasets["plugins"] = ResultValue::stringList(names);
-    p.datasets["plugin_files"] = ResultValue::stringList(files);
-    p.datasets["plugin_sha256"] = ResultValue::stringList(digests);
-    if (!result_file.empty()) {
-      std::vector<std::string> relative;
-      for (const auto& f : files) relative.push_back(relativeTo(f, result_file));
-      p.datasets["plugin_files_relative"] = ResultValue::stringList(relative);
-    }
-  }
+  addPlugins({{PluginKind::kModel, run.config.model.plugin},
+              {PluginKind::kSensor, run.config.sensor.plugin},
+              {PluginKind::kSolver, run.config.solver.plugin}},
+             run.config.plugin_dirs, result_file, p);
   // Input files: absolute as well as as given.
   if (auto it = root.groups.find("input"); it != root.groups.end()) {
     std::vector<std::string> absolute;

@@ -7,8 +7,9 @@
 ///    replaced only with `force`, and it is not an input of the same run;
 ///  - the content goes to a temporary of a unique name in the target's folder, created
 ///    exclusively (O_EXCL), so a process only ever removes temporaries it created;
-///  - on SIGINT, SIGTERM or SIGHUP the handler removes every temporary of the process and exits
-///    with 128 + the signal (130, 143, 129);
+///  - on SIGINT, SIGTERM or SIGHUP the handler removes every temporary of the process (and the
+///    private temporary folders listed with noteTemporaryFolder) and exits with 128 + the signal
+///    (130, 143, 129);
 ///  - `commit` takes an exclusive lock on the target's folder, checks the target again (still a
 ///    regular file or absent, not an input, and the same file as when the run began: a writer
 ///    that finds another writer's result refuses), then moves the temporary into place
@@ -79,6 +80,15 @@ void writeOutputFile(const std::string& path, const std::string& bytes, bool for
 /// Makes `folder` ready to hold outputs: an existing folder, or created with its parents. Throws
 /// IoError when it (or a parent) is a file, or it cannot be created.
 void prepareOutputFolder(const std::string& folder);
+
+/// Lists `folder`, a private temporary folder of this process (an absolute name), for the signal
+/// handler: on SIGINT, SIGTERM or SIGHUP it is removed with what it holds (folders in it up to 8
+/// deep) before the exit. Returns the entry `forgetTemporaryFolder` takes (-1 when the name is
+/// too long or 64 folders are listed already: that folder is then not removed on a signal).
+int noteTemporaryFolder(const std::string& folder);
+
+/// Takes `entry` (from noteTemporaryFolder; -1 does nothing) off the signal handler's list.
+void forgetTemporaryFolder(int entry);
 
 /// Installs the SIGINT, SIGTERM and SIGHUP handlers that remove this process' temporaries and
 /// exit 128 + signal (a signal the parent ignores stays ignored), and ignores SIGXFSZ, so a write

@@ -5,7 +5,9 @@
 /// labels of matrices (docs/pipeline.md, "Provenance").
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "kincal/results.hpp"
 
@@ -24,6 +26,19 @@ std::string relativeTo(const std::string& path, const std::string& result_file);
 /// `/provenance` without a run: command line, host, git commit and dirty flag, library versions,
 /// working directory (what a batch summary carries).
 ResultGroup processProvenance();
+
+/// `/provenance` of a file made from a config rather than from one run of it (a batch summary, a
+/// comparison, a study): processProvenance(), the config resolved with every default filled in
+/// (`config_resolved`, what `kincal config --defaults` prints), the plugins it names (and the
+/// `solvers` beside its own) with their files and SHA-256, `config_file` when the config came from
+/// `config_file`, and, when `result_file` is given, those paths relative to its folder. A config
+/// that does not parse keeps its problems in `config_resolved_problems` instead.
+ResultGroup configProvenance(const nlohmann::json& config, const std::string& config_file = "",
+                             const std::string& result_file = "", const std::vector<std::string>& solvers = {});
+
+/// Sets the root attributes every result file carries when they are not there yet:
+/// `kincal_version`, `schema_version` (the config schema) and `created_utc` (now).
+void stampResultRoot(ResultGroup& root);
 
 /// The process's command line, arguments joined by spaces (each quoted when it needs it).
 std::string commandLine();

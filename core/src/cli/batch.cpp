@@ -106,7 +106,14 @@ int batchCommand(const Args& args) {
     base = json::parse(kDefaultBatchConfig);
     for (const auto& s : sets) applyConfigOverride(base, s);
   }
-  base.erase("output");
+  if (base.is_object()) base.erase("output");
+  {
+    // Its structure once, before any session runs or anything is written (names the model or a
+    // session lacks are each session's to report).
+    std::vector<std::string> problems;
+    parseRunConfig(base, KnownPlugins{}, problems);
+    throwConfigProblems(config_name, problems);
+  }
   const fs::path out_dir = vm["output"].as<std::string>();
   const std::string dataset = vm["dataset"].as<std::string>();
   const std::vector<BatchSession> all = datasetSessions(dataset);
@@ -248,7 +255,7 @@ int batchCommand(const Args& args) {
   for (std::size_t t = 0; t < count; ++t) threads.emplace_back(worker);
   for (auto& t : threads) t.join();
 
-  writeBatchSummary(out_dir, stem, rows, base.dump(2));
+  writeBatchSummary(out_dir, stem, rows, base.dump(2), vm.count("config") ? config_name : std::string());
   std::string what = "batch";
   if (sharded) what += format(" shard %zu/%zu (%zu of the dataset's %zu sessions)", shard.index, shard.count,
                               sessions.size(), all.size());

@@ -20,6 +20,7 @@
 #include "commands.hpp"
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
+#include "kincal/provenance.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
 #include "kincal/session.hpp"
@@ -336,7 +337,7 @@ void writeFileAtomically(const fs::path& path, const std::string& bytes) {
 }
 
 void writeBatchSummary(const fs::path& dir, const std::string& stem, std::vector<BatchRow> rows,
-                       const std::string& config_text) {
+                       const std::string& config_text, const std::string& config_file) {
   std::vector<std::string> length_names;
   for (const auto& row : rows) {
     if (!row.length_names.empty()) {
@@ -387,6 +388,9 @@ void writeBatchSummary(const fs::path& dir, const std::string& stem, std::vector
   ResultGroup root;
   root.attributes["kincal_version"] = ResultValue::text(KINCAL_VERSION);
   root.attributes["config"] = ResultValue::text(config_text);
+  stampResultRoot(root);
+  const std::string h5 = (dir / (stem + ".h5")).string();
+  root.groups["provenance"] = configProvenance(json::parse(config_text, nullptr, false), config_file, h5);
   ResultGroup& g = root.groups["summary"];
   g.datasets["sessions"] = ResultValue::stringList(names);
   g.datasets["status"] = ResultValue::stringList(status);
@@ -398,7 +402,7 @@ void writeBatchSummary(const fs::path& dir, const std::string& stem, std::vector
   g.datasets["miss_mm"] = ResultValue::vector(miss, "mm");
   g.datasets["impact_speed"] = ResultValue::vector(speed, "m/s");
   g.datasets["seconds"] = ResultValue::vector(seconds, "s");
-  writeResultFile((dir / (stem + ".h5")).string(), root, true);
+  writeResultFile(h5, root, true);
 }
 
 int reportRows(const std::vector<BatchRow>& rows, const std::string& what, const std::string& wrote) {

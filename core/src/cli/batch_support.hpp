@@ -83,8 +83,11 @@ void writeFileAtomically(const std::filesystem::path& path, const std::string& b
 
 /// Writes STEM.csv and STEM.h5 in `dir` (STEM "summary" or "shards/I-of-N"): one row per
 /// session in the order given, the length columns of `length_names` (rows without lengths empty).
+/// STEM.h5 carries the provenance of the config (configProvenance; `config_file`: where it came
+/// from, "" for none).
 void writeBatchSummary(const std::filesystem::path& dir, const std::string& stem,
-                       std::vector<BatchRow> rows, const std::string& config_text);
+                       std::vector<BatchRow> rows, const std::string& config_text,
+                       const std::string& config_file = "");
 
 /// The counts of a set of rows, the line batch and merge print, and the exit code they return
 /// (2 when a session failed, 3 when one did not converge or was not identifiable, else 0).

@@ -15,7 +15,9 @@
 #include "kincal/format.hpp"
 #include "kincal/output_file.hpp"
 #include "kincal/pipeline.hpp"
+#include "kincal/provenance.hpp"
 #include "kincal/registry.hpp"
+#include "kincal/resolved_config.hpp"
 #include "kincal/results.hpp"
 #include "kincal/session.hpp"
 
@@ -529,6 +531,9 @@ int compareCommand(const Args& args) {
 
     ResultGroup& g = compare_group.groups[stage_name];
     g.datasets["names"] = ResultValue::stringList(names);
+    std::vector<std::string> units;  // per element of the mixed vectors (columns of values, sigma, errors)
+    for (const auto& name : names) units.push_back(unitOf(name));
+    g.datasets["units"] = ResultValue::stringList(units);
     g.datasets["status"] = ResultValue::stringList(states);
     g.datasets["values"] = ResultValue::matrix(values, "mm, rad or 1 by name (see names)");
     g.datasets["sigma"] = ResultValue::matrix(sigma, "mm, rad or 1 by name (see names)");
@@ -572,6 +577,13 @@ int compareCommand(const Args& args) {
     root.attributes["kincal_version"] = ResultValue::text(KINCAL_VERSION);
     root.attributes["schema_version"] = ResultValue::integer(kConfigSchemaVersion);
     root.attributes["config"] = ResultValue::text(base.dump(2));
+    stampResultRoot(root);
+    std::vector<std::string> solver_plugins, resolved;
+    for (const auto& s : solvers) solver_plugins.push_back(s.plugin);
+    ResultGroup& provenance = root.groups["provenance"] = configProvenance(base, config_path, output, solver_plugins);
+    // What each solver ran: the config with its solver (less the stages it could not do), resolved.
+    for (const auto& r : runs) resolved.push_back(r.run ? resolvedConfig(r.run->config, r.run->config.document).dump(2) : "");
+    provenance.datasets["configs_resolved"] = ResultValue::stringList(resolved);
     ResultGroup& g = root.groups["compare"];
     g = compare_group;
     std::vector<std::string> plugins;
@@ -581,7 +593,7 @@ int compareCommand(const Args& args) {
     g.datasets["plugins"] = ResultValue::stringList(plugins);
     // The last stage each config has, at the top (as /compare/<stage>/...).
     const char* last_stage = base.contains("calibrate") ? "calibrate" : "identify";
-    for (const char* key : {"names", "values", "sigma", "truth", "errors", "final_cost", "converged"}) {
+    for (const char* key : {"names", "units", "values", "sigma", "truth", "errors", "final_cost", "converged"}) {
       const auto& src = compare_group.groups[last_stage].datasets;
       if (src.count(key)) g.datasets[key] = src.at(key);
     }
@@ -590,7 +602,7 @@ int compareCommand(const Args& args) {
     g.datasets["impact_speed"] = ResultValue::vector(speed, "m/s");
     for (std::size_t r = 0; r < runs.size(); ++r) {
       if (!runs[r].run) continue;
-      root.groups["runs"].groups[format("%02zu_%s", r, solvers[r].plugin.c_str())] = resultTree(*runs[r].run);
+      root.groups["runs"].groups[format("%02zu_%s", r, solvers[r].plugin.c_str())] = resultTree(*runs[r].run, output);
     }
     writeResultFile(*out, root);
     std::cout << "wrote " << output << "\n";

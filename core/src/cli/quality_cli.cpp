@@ -55,22 +55,6 @@ void checkFailOn(const std::string& level) {
   }
 }
 
-namespace {
-
-
-void writeAtomically(const fs::path& path, const std::string& text) {
-  const std::string tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out << text;
-    out.close();
-    if (!out) throw IoError(path.string() + ": cannot write");
-  }
-  fs::rename(tmp, path);
-}
-
-}  // namespace
-
 int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostream& out,
                  const std::vector<fs::path>& result_dirs) {
   checkFailOn(fail_on);
@@ -128,7 +112,8 @@ int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostre
               std::to_string(at_bound[i]) + "," + csvNumber(chi2_i[static_cast<Eigen::Index>(i)]) + "," +
               csvNumber(chi2_c[static_cast<Eigen::Index>(i)]) + "\n";
     }
-    writeAtomically(csv_path, text);
+    // Replaced as every output is: a temporary of its own, removed on a signal, moved into place.
+    writeOutputFile(csv_path.string(), text, true);
   }
   g->datasets["quality"] = ResultValue::stringList(quality);
   g->datasets["quality_reasons"] = ResultValue::stringList(reasons);
@@ -136,16 +121,9 @@ int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostre
   g->datasets["at_bound"] = ResultValue::integers(at_bound, "1");
   g->datasets["chi2_dof_identify"] = ResultValue::vector(chi2_i, "1");
   g->datasets["chi2_dof_calibrate"] = ResultValue::vector(chi2_c, "1");
-  summary.groups["provenance"] = processProvenance();
-  summary.attributes["schema_version"] = ResultValue::integer(kConfigSchemaVersion);
-  {
-    const std::time_t now = std::time(nullptr);
-    std::tm tm{};
-    gmtime_r(&now, &tm);
-    char buffer[32];
-    std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
-    summary.attributes["created_utc"] = ResultValue::text(buffer);
-  }
+  // The summary as batch (or merge) wrote it has its provenance; an older one gains the process's.
+  if (!summary.groups.count("provenance")) summary.groups["provenance"] = processProvenance();
+  stampResultRoot(summary);
   forgetInput(h5.string());  // read back above to amend it: this batch's own output
   writeResultFile(h5.string(), summary, true);
   out << format("quality: %d ok, %d warning, %d failed%s\n", counts[0], counts[1], counts[2],

@@ -31,9 +31,11 @@
 #include "kincal/format.hpp"
 #include "kincal/input_file.hpp"
 #include "kincal/model_plugin.hpp"
+#include "kincal/output_file.hpp"
 #include "kincal/integrator.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/problem.hpp"
+#include "kincal/provenance.hpp"
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
 #include "kincal/saturation.hpp"
@@ -606,11 +608,14 @@ class TempDir {
     buffer.push_back('\0');
     if (!mkdtemp(buffer.data()))
       throw IoError(tmpl + ": cannot create a temporary folder: " + std::strerror(errno));
-    path_ = buffer.data();
+    path_ = fs::absolute(buffer.data());
+    // Removed on SIGINT/SIGTERM/SIGHUP too, as the temporaries of the outputs are.
+    entry_ = noteTemporaryFolder(path_.string());
   }
   ~TempDir() {
     std::error_code ec;
     fs::remove_all(path_, ec);
+    forgetTemporaryFolder(entry_);
   }
   TempDir(const TempDir&) = delete;
   TempDir& operator=(const TempDir&) = delete;
@@ -618,6 +623,7 @@ class TempDir {
 
  private:
   fs::path path_;
+  int entry_ = -1;
 };
 
 void writeFile(const fs::path& path, const std::string& bytes) {
@@ -1085,6 +1091,8 @@ void writeStudyShard(const std::string& path, bool force, const Study& st, const
   root.attributes["shards"] = ResultValue::integer(static_cast<long long>(shard.count));
   root.attributes["trials"] = ResultValue::integer(static_cast<long long>(list.size()));
   root.attributes["seconds"] = ResultValue::number(seconds);
+  stampResultRoot(root);
+  root.groups["provenance"] = configProvenance(st.run, st.where, path);
   const auto m = static_cast<Eigen::Index>(list.size());
   const auto np = static_cast<Eigen::Index>(p);
   if (m > 0) {
@@ -1416,6 +1424,9 @@ int studyCommand(const Args& args) {
   root.attributes["final_stage"] = ResultValue::text(calibrated ? "calibrate" : "identify");
   root.attributes["coverage_z"] = ResultValue::number(kCoverageZ);
   root.attributes["seconds"] = ResultValue::number(seconds);
+  stampResultRoot(root);
+  // The run config each trial starts from (its touches, stature and session set per trial), resolved.
+  root.groups["provenance"] = configProvenance(st.run, study_path, output);
   root.datasets["length_names"] = ResultValue::stringList(names);
   std::vector<std::string> cell_names;
   for (const auto& c : cells) cell_names.push_back(c.name);
