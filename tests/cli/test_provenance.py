@@ -4,7 +4,8 @@ schema_version, the command line, the host, the git commit and dirty flag, the l
 each plugin file's SHA-256 and the resolved config (JSON, defaults the user did not write filled
 in). Then the clean-up the output-safety code promises: `kincal study` removes its private
 temporary session folders on SIGINT/SIGTERM (exit 130/143), and the quality columns' rewrite of
-summary.csv leaves a file named like a fixed temporary (summary.csv.tmp) alone.
+summary.csv leaves a file named like a fixed temporary (summary.csv.tmp) alone. And every
+command's --help gives an example and its exit codes.
 Run: python3 test_provenance.py KINCAL SOURCE."""
 import glob
 import hashlib
@@ -193,5 +194,14 @@ def study_signal(sig, expected):
 
 study_signal(signal.SIGINT, 130)
 study_signal(signal.SIGTERM, 143)
+
+# --- every command's --help says what it does, an example and its exit codes (as the README says)
+rc, so, se = run("--help")
+commands = re.findall(r"^  ([a-z][a-z-]+) ", so, re.M)
+check(len(commands) >= 18 and "merge" in commands and "report" in commands, f"kincal --help commands {commands}")
+for c in commands:
+    rc, so, se = run(c, "--help")
+    check(rc == 0 and so.startswith(f"usage: kincal {c}") and "\nexample:\n  kincal " + c in so and "\nexit codes:\n  0 " in so,
+          f"kincal {c} --help: exit {rc}, lacks usage, example or exit codes:\n{so[:400]}")
 
 finish()

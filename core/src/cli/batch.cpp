@@ -82,10 +82,10 @@ int batchCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    printCommandHelp(std::cout, "kincal batch DATASET -o DIR [-j N] [--config CONFIG] [--set /ptr=VALUE]... [--shard I/N|slurm] [--resume] [--force]",
+    printCommandHelp(std::cout, "kincal batch DATASET -o DIR [-j N] [--config CONFIG] [--set /ptr=VALUE]... [--shard I/N|slurm] [--resume] [--force] [--fail-on none|warning|failed]",
                      "Runs a config on every session of a dataset (a folder with dataset.json, a dataset.json, or a folder of */session.json), N at a time: one NAME.h5 per session, summary.csv and summary.h5. A bad session fails alone; progress goes to stderr. Without --config: dh6, gyro_adc, ceres_lm, identify on I1 and I2 with a 1750 mm stature prior, calibrate, trajectory.",
                      "kincal batch data/samples --config configs/batch.json -o results/batch -j 2",
-                     "0 every session ok; 2 bad usage or input, or a session failed; 3 a session did not converge or is not identifiable", desc);
+                     "0 every session ok; 1 a session's quality reached --fail-on (none of the below); 2 bad usage or input, or a session failed; 3 a session did not converge or is not identifiable", desc);
     return kExitOk;
   }
   if (!vm.count("dataset")) throw UsageError{"DATASET is required"};

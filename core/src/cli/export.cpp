@@ -452,7 +452,14 @@ int exportCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: " << kUsage << "\n\n" << desc;
+    printCommandHelp(std::cout, kUsage,
+                     "Writes a result file in another format: csv, a folder of trajectory.csv, estimates.csv and "
+                     "touches.csv (units in the column heads); json, one document with the same tables, the "
+                     "figures and the status; mat, a MATLAB MAT 5 file (matio) with every matrix the right way "
+                     "round; dh_table, the calibrated subject as a model file (each length as its default, with "
+                     "its sigma) that fk --table, simulate and a later run take.",
+                     "kincal export results/demo.h5 --format mat -o results/demo.mat",
+                     "0 written; 2 bad usage or input (not a kincal result, an output there already)", desc);
     return kExitOk;
   }
   if (!vm.count("result")) throw UsageError{"RESULT is required"};

@@ -80,8 +80,9 @@ void printHelp(std::ostream& out) {
     const std::string name = c.name;
     out << "  " << name << std::string(name.size() < 13 ? 13 - name.size() : 1, ' ') << c.summary << "\n";
   }
-  out << "\nexit codes: 0 success, 1 an internal error (a defect; check: the files differ), 2 bad usage or input\n"
-      << "(a file that cannot be read or written included), 3 not identifiable or not converged,\n"
+  out << "\nexit codes: 0 success, 1 an internal error (a defect; check: the files differ; batch:\n"
+      << "a session's quality reached --fail-on), 2 bad usage or input (a file that cannot be read or\n"
+      << "written included), 3 not identifiable or not converged, 4 run: its quality reached --fail-on,\n"
       << "130/143/129 interrupted by SIGINT/SIGTERM/SIGHUP (temporary files removed, nothing written)\n"
       << "plugins are searched in the build's plugin folder, then KINCAL_PLUGIN_PATH (colon-separated)\n";
 }

@@ -77,7 +77,16 @@ int mergeCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: kincal merge DIR [DIR...] [-o OUT] [--list-missing] [--force]\n\n" << desc;
+    printCommandHelp(std::cout, "kincal merge DIR [DIR...] [-o OUT] [--list-missing] [--force]",
+                     "Joins the shards of a batch (kincal batch --shard I/N, each with -o DIR or one DIR per "
+                     "shard) into summary.csv and summary.h5, with the quality columns a one-process batch adds. "
+                     "It checks first that every session of the dataset is there exactly once and that all shards "
+                     "ran one config with the same kincal and plugin versions; otherwise it names what is missing "
+                     "or differs. --list-missing prints the sessions to rerun (missing or failed), one per line.",
+                     "kincal merge results/batch",
+                     "0 every session ok; 2 bad usage or input, a session missing, or a session failed; 3 a session "
+                     "did not converge or is not identifiable",
+                     desc);
     return kExitOk;
   }
   if (!vm.count("dir")) throw UsageError{"DIR is required (the -o folder of kincal batch --shard)"};

@@ -72,7 +72,16 @@ int reportCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: kincal report RESULT.h5|BATCH_DIR [-o report.html] [--force]\n\n" << desc;
+    printCommandHelp(std::cout, "kincal report RESULT.h5|BATCH_DIR [-o report.html] [--force]",
+                     "Writes one self-contained HTML page (opens offline) of a result file: the status and its "
+                     "reasons, the club-head path in 3-D with the ball and the impact, speed and joint angles over "
+                     "time, residuals per touch, the estimates with 1 sigma, the correlation matrix and the "
+                     "provenance; or of a batch folder (its summary.h5): the sortable table of sessions and the "
+                     "distributions of length errors and miss. The figures are drawn by matplotlib "
+                     "(/usr/bin/python3, or $KINCAL_PYTHON).",
+                     "kincal report results/demo.h5",
+                     "0 written; 2 bad usage or input (no such file, an output there already, Python or "
+                     "matplotlib missing)", desc);
     return kExitOk;
   }
   if (!vm.count("input")) throw UsageError{"RESULT.h5 or BATCH_DIR is required"};

@@ -53,9 +53,15 @@ int slurmScriptCommand(const Args& args) {
   bool help = false;
   const auto vm = parseArgs(args, desc, positional, help);
   if (help) {
-    std::cout << "usage: kincal slurm-script DATASET --config CONFIG --array N -o DIR [--partition P] [--time T] "
-                 "[--mem M] [-j J] [--force]\n\n"
-              << desc;
+    printCommandHelp(std::cout,
+                     "kincal slurm-script DATASET --config CONFIG --array N -o DIR [--partition P] [--time T] "
+                     "[--mem M] [-j J] [--force]",
+                     "Writes the sbatch scripts that run a batch on a Slurm cluster: DIR/slurm/batch.sbatch, a job "
+                     "array of N tasks each running kincal batch --shard slurm, and DIR/slurm/merge.sbatch, the "
+                     "merge chained after it (afterok), and DIR/slurm/submit.sh, which submits both. Nothing is submitted here. "
+                     "docs/cluster.md has the whole path.",
+                     "kincal slurm-script data/samples --config configs/batch.json --array 4 -o results/batch",
+                     "0 written; 2 bad usage or input (an option Slurm would misread, scripts there already)", desc);
     return kExitOk;
   }
   if (!vm.count("dataset")) throw UsageError{"DATASET is required"};
