@@ -113,7 +113,8 @@ void releaseSlot(int slot) {
 
 // The private temporary folders (noteTemporaryFolder), in a table of the same kind.
 constexpr int kFolderSlots = 64;
-Slot g_folder_slots[kFolderSlots];
+constinit std::atomic<int> g_folder_state[kFolderSlots]{};
+constinit char g_folder_name[kFolderSlots][kNameMax]{};
 
 /// Removes `name` (in the folder `parent`) and, when it is a folder, what it holds, `depth` levels
 /// at most, with system calls alone (async-signal-safe, no allocation). Another thread may still
@@ -145,8 +146,8 @@ extern "C" void removeTemporariesAndExit(int signal_number) {
   for (int i = 0; i < kSlots; ++i) {
     if (g_slot_state[i].load(std::memory_order_acquire) == 2) ::unlink(g_slot_name[i]);
   }
-  for (auto& slot : g_folder_slots) {
-    if (slot.state.load(std::memory_order_acquire) == 2) removeTreeAt(AT_FDCWD, slot.name, 0);
+  for (int i = 0; i < kFolderSlots; ++i) {
+    if (g_folder_state[i].load(std::memory_order_acquire) == 2) removeTreeAt(AT_FDCWD, g_folder_name[i], 0);
   }
   ::_exit(128 + signal_number);
 }
@@ -401,9 +402,9 @@ int noteTemporaryFolder(const std::string& folder) {
   if (folder.empty() || folder[0] != '/' || folder.size() >= kNameMax) return -1;
   for (int i = 0; i < kFolderSlots; ++i) {
     int expected = 0;
-    if (g_folder_slots[i].state.compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
-      std::memcpy(g_folder_slots[i].name, folder.c_str(), folder.size() + 1);
-      g_folder_slots[i].state.store(2, std::memory_order_release);
+    if (g_folder_state[i].compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
+      std::memcpy(g_folder_name[i], folder.c_str(), folder.size() + 1);
+      g_folder_state[i].store(2, std::memory_order_release);
       return i;
     }
   }
@@ -411,7 +412,7 @@ int noteTemporaryFolder(const std::string& folder) {
 }
 
 void forgetTemporaryFolder(int entry) {
-  if (entry >= 0 && entry < kFolderSlots) g_folder_slots[entry].state.store(0, std::memory_order_release);
+  if (entry >= 0 && entry < kFolderSlots) g_folder_state[entry].store(0, std::memory_order_release);
 }
 
 void installOutputSignalHandlers() {
