@@ -149,7 +149,7 @@ rc, so, se = run("check", os.path.join(TMP, "full.h5"), "--against", os.path.joi
 check(rc == 0, f"the filled-in config runs differently:\n{so}")
 rc, so, se = run("config", "--defaults", "configs/demo.json")
 sensor = json.loads(so)["calibrate"]["sensor"] if rc == 0 else {}
-check(sensor.get("max_iterations") == 12 and sensor.get("zero_return_sigma_rad") == 0.01
+check(sensor.get("max_iterations") == 30 and sensor.get("zero_return_sigma_rad") == 0.01
       and sensor.get("gyro_tilts") == ["all"] and sensor.get("tilt_prior_sigma_rad") == 0.0123, f"demo sensor {sensor}")
 rc, so, se = run("config", "configs/demo.json")
 check(rc == 2 and se.startswith("kincal config: --defaults is required"), f"config without --defaults: {se!r}")

@@ -142,7 +142,7 @@ struct SensorCalibration {
   /// touches; the zero posture and the gains absorb much of it.
   bool rate_noise = true;
   /// Re-integrations before giving up (each solves the linearised problem to convergence).
-  int max_iterations = 12;
+  int max_iterations = 30;
   /// The change of every sensor parameter that counts as converged.
   double tolerance = 1e-9;
   /// Parameters whose whitened Jacobian column is below this fraction of the largest are not
