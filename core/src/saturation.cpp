@@ -219,7 +219,9 @@ SaturationRepair repairSaturation(const Chain& home, const std::vector<GyroMount
     r.tail(K) = A.cwiseQuotient(prior_sigma);
     return r;
   };
-  auto fit = [&](RepairShape shape, Eigen::VectorXd& A, Eigen::MatrixXd& cov, int& iterations) {
+  // `cov`: the amplitudes' covariance, wanted for the default shape only (the alternatives give
+  // figures, not their spread).
+  auto fit = [&](RepairShape shape, Eigen::VectorXd& A, Eigen::MatrixXd* cov, int& iterations) {
     A = Eigen::VectorXd::Zero(K);
     Eigen::VectorXd r = residual(A, shape);
     double cost = r.squaredNorm(), lambda = 1e-3;
@@ -257,20 +259,22 @@ SaturationRepair repairSaturation(const Chain& home, const std::vector<GyroMount
         if (tries == 11) settled = true;  // no step lowers the cost: a minimum to the solver's precision
       }
     }
-    jacobian();
-    cov = (J.transpose() * J).ldlt().solve(Eigen::MatrixXd::Identity(K, K));
+    if (cov) {
+      jacobian();
+      *cov = (J.transpose() * J).ldlt().solve(Eigen::MatrixXd::Identity(K, K));
+    }
     // Settled, or still creeping along what only the weak prior decides with the return matched.
     const double data = r.head(dof).squaredNorm();
     return settled || data <= 1.0 + 5.0 * std::sqrt(2.0 * dof);
   };
 
   Eigen::VectorXd A, A_sine, A_early, A_late;
-  Eigen::MatrixXd cov, cov_alternative;
+  Eigen::MatrixXd cov;
   int it_alternative = 0;
-  const bool ok = fit(RepairShape::kHermite, A, cov, out.iterations);
-  const bool ok_sine = fit(RepairShape::kSine, A_sine, cov_alternative, it_alternative);
-  const bool ok_early = fit(RepairShape::kEarly, A_early, cov_alternative, it_alternative);
-  const bool ok_late = fit(RepairShape::kLate, A_late, cov_alternative, it_alternative);
+  const bool ok = fit(RepairShape::kHermite, A, &cov, out.iterations);
+  const bool ok_sine = fit(RepairShape::kSine, A_sine, nullptr, it_alternative);
+  const bool ok_early = fit(RepairShape::kEarly, A_early, nullptr, it_alternative);
+  const bool ok_late = fit(RepairShape::kLate, A_late, nullptr, it_alternative);
   if (!ok || !ok_sine || !ok_early || !ok_late || !A.allFinite() || !A_sine.allFinite() || !A_early.allFinite() ||
       !A_late.allFinite()) {
     out.reason = "the amplitudes that return the body to the zero posture did not settle";

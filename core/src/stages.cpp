@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <optional>
 #include <set>
 
 #include "kincal/angle_noise.hpp"
@@ -580,8 +581,9 @@ std::vector<int> sensorFree(const ModelDescription& model, const SensorCalibrati
 
 }  // namespace
 
-void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro, const std::vector<Eigen::MatrixXd>& window_dq_dp,
-                       int dof, int gyros, const std::vector<Touch>* session) {
+std::vector<Eigen::VectorXd> touchRateNoise(const std::vector<Touch>& touches, const GyroStream& gyro, int gyros,
+                                            const std::vector<Touch>* session) {
+  std::vector<Eigen::VectorXd> out(touches.size());
   std::vector<std::size_t> order(touches.size());
   for (std::size_t i = 0; i < touches.size(); ++i) order[i] = i;
   std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return touches[a].first_sample < touches[b].first_sample; });
@@ -599,18 +601,31 @@ void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro, cons
     const long rows = static_cast<long>(gyro.t_s.size());
     const long from = std::clamp(previous, 0L, rows - 1), to = std::clamp(centre, 0L, rows - 1);
     const double span = std::abs(gyro.t_s[to] - gyro.t_s[std::clamp(gyro.zero_index, 0L, rows - 1)]);
-    Eigen::VectorXd var = Eigen::VectorXd::Zero(dof);
+    out[i].resize(gyros);
     for (int g = 0; g < gyros; ++g) {
-      const Eigen::VectorXd col = window_dq_dp[i].col(dof + gyros + g);
       double bias2 = gyro.rate_noise[g] * gyro.rate_noise[g] * dN / (N * N);
       if (g < gyro.bias_walk.size() && gyro.bias_walk[g] > 0 && span > 0) {
         bias2 += angleVariance(gyro, g, from, to).walk / (span * span);
       }
-      var += bias2 * col.cwiseAbs2();
+      out[i][g] = bias2;
     }
-    touches[i].q_spread = (touches[i].q_spread.cwiseAbs2() + var).cwiseSqrt();
     previous = touches[i].last_sample;
   }
+  return out;
+}
+
+void addTouchRateNoise(std::vector<Touch>& touches, const std::vector<Eigen::VectorXd>& bias_variance,
+                       const std::vector<Eigen::MatrixXd>& window_dq_dp, int dof, int gyros) {
+  for (std::size_t i = 0; i < touches.size(); ++i) {
+    Eigen::VectorXd var = Eigen::VectorXd::Zero(dof);
+    for (int g = 0; g < gyros; ++g) var += bias_variance[i][g] * window_dq_dp[i].col(dof + gyros + g).cwiseAbs2();
+    touches[i].q_spread = (touches[i].q_spread.cwiseAbs2() + var).cwiseSqrt();
+  }
+}
+
+void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro, const std::vector<Eigen::MatrixXd>& window_dq_dp,
+                       int dof, int gyros, const std::vector<Touch>* session) {
+  addTouchRateNoise(touches, touchRateNoise(touches, gyro, gyros, session), window_dq_dp, dof, gyros);
 }
 
 std::vector<PostureObservation> zeroReturnObservations(const IntegrationResult& res, std::size_t first_window,
@@ -671,13 +686,19 @@ Estimate calibrateSensors(const ModelDescription& model, Chain chain, std::vecto
   int iteration = 0;
   double seconds = 0.0;
   int iterations = 0, evaluations = 0;
+  // The touches' own angle noise as bias variances: the stream's and the windows' alone, so the
+  // same at every re-integration (only the sensitivities it goes through change).
+  const std::optional<std::vector<Eigen::VectorXd>> rate_noise =
+      c.rate_noise && gyro->rate_noise.size() == ng
+          ? std::optional<std::vector<Eigen::VectorXd>>(touchRateNoise(used, *gyro, ng))
+          : std::nullopt;
   for (iteration = 1; iteration <= c.max_iterations; ++iteration) {
     const IntegrationResult res = integrator.integrate(*gyro, SensorParameters::unpack(s, dof, ng), request);
     for (std::size_t i = 0; i < touch_count; ++i) {
       used[i].q = res.window_q[i];
       used[i].q_spread = res.window_spread[i];
     }
-    if (c.rate_noise && gyro->rate_noise.size() == ng) addTouchRateNoise(used, *gyro, res.window_dq_dp, dof, ng);
+    if (rate_noise) addTouchRateNoise(used, *rate_noise, res.window_dq_dp, dof, ng);
     auto block = [&](const std::vector<int>& columns) {
       SensorBlock sb = sensorBlock(c, all_names, s, columns, dof, ng, res.window_dq_dp, touch_count);
       std::vector<PostureObservation> returns =

@@ -62,8 +62,8 @@ if os.path.exists(out):
         err = f["/calibrate/values"][()] - f["/calibrate/truth"][()]
         sig = f["/calibrate/sigma"][()]
     check(not [x for x in flags if "not still" in x], f"no hold flagged not still: {flags}")
-    # The lengths come back within their sigma's reach (measured: 15.2, 0.0, 3.6, 2.8, 12.4 mm at
-    # 1.4-1.9 sigma).
+    # The lengths come back within their sigma's reach (measured: -0.8, +4.9, +4.7, +11.6, -9.4 mm,
+    # within 0.85 sigma).
     lengths = [i for i, n in enumerate(names) if n in ("shoulder_height", "shoulder_offset", "upper_arm", "forearm", "club")]
     check(all(abs(err[i]) < 3 * sig[i] for i in lengths), f"lengths within 3 sigma: {err[lengths]} {sig[lengths]}")
 

@@ -189,11 +189,22 @@ KINCAL_API SensorBlock sensorBlock(const SensorCalibration& c, const std::vector
 /// through the bias sensitivities dq/db_g of the touch's window (columns dof + gyros + g of
 /// `window_dq_dp[i]`): a constant bias over the N rows from the zero row moves the angles by
 /// dq/db_g, white noise over ΔN rows moves them like a constant bias of σ_g·√ΔN/N, so
-/// var = Σ_g σ_g² ΔN/N² (dq/db_g)². With `session`, the previous touch is the session's latest one
+/// var = Σ_g σ_g² ΔN/N² (dq/db_g)²; and the bias walk's part of the angle gathered from the previous
+/// touch's end to the touch's centre (`angleVariance`, kincal/angle_noise.hpp) over the span from the
+/// zero row squared, the same way. With `session`, the previous touch is the session's latest one
 /// that ends before the touch starts (for touches held out of the others' list), not the list's.
 KINCAL_API void addTouchRateNoise(std::vector<Touch>& touches, const GyroStream& gyro,
                                   const std::vector<Eigen::MatrixXd>& window_dq_dp, int dof, int gyros,
                                   const std::vector<Touch>* session = nullptr);
+
+/// The two halves of addTouchRateNoise: per touch (in `touches` order) and gyro, the variance of
+/// the constant bias that errs as much as the touch's own rate noise and walk (rad²/s²; from the
+/// stream and the windows alone, so it can be computed once for repeated re-integrations) ...
+KINCAL_API std::vector<Eigen::VectorXd> touchRateNoise(const std::vector<Touch>& touches, const GyroStream& gyro,
+                                                       int gyros, const std::vector<Touch>* session = nullptr);
+/// ... and that variance added to each touch's spread through its window's bias sensitivities.
+KINCAL_API void addTouchRateNoise(std::vector<Touch>& touches, const std::vector<Eigen::VectorXd>& bias_variance,
+                                  const std::vector<Eigen::MatrixXd>& window_dq_dp, int dof, int gyros);
 
 /// The integration windows from `first_window` on (the zero returns after the touches' windows) as
 /// known-posture observations of the sensor parameters `columns` (pack order): each window's
