@@ -176,3 +176,45 @@ TEST_CASE("zero returns behind saturated rows are not used as posture observatio
   t.zero_returns = {c.before, c.after};
   CHECK(returnsClearOfSaturation(t).size() == 2);
 }
+
+TEST_CASE("saturation repair: a stretch of the other side one sample away still has a slope; none between is refused") {
+  // At impact a club gyro can swing from one limit to the other within a few samples; with one
+  // unclipped sample between the two stretches the repair takes the slope over the clipped one (a
+  // lower bound of its magnitude). Here a stretch of the other side is put one sample after the
+  // first stretch of a gyro (the recording's rates as clipped, the flags set).
+  const Clipped c;
+  const SaturationRepair base =
+      repairSaturation(c.chain, c.model.gyros, c.clipped, c.p, 0, 2600, c.clipped.zero_returns, 0.005, "test");
+  REQUIRE(base.repaired);
+  const SaturatedStretch st = base.stretches.front();
+  const auto ng = static_cast<std::size_t>(c.gyros);
+  auto clipAt = [&](GyroStream& s, long i) {
+    s.omega(i, st.gyro) = -st.sign * c.limit;
+    s.saturated_by_gyro[static_cast<std::size_t>(i) * ng + static_cast<std::size_t>(st.gyro)] = 1;
+    s.saturated[static_cast<std::size_t>(i)] = 1;
+  };
+  GyroStream one_apart = c.clipped;
+  for (long i = st.last + 1; i <= st.last + 3; ++i) clipAt(one_apart, i);
+  const SaturationRepair r =
+      repairSaturation(c.chain, c.model.gyros, one_apart, c.p, 0, 2600, one_apart.zero_returns, 0.005, "test");
+  REQUIRE_MESSAGE(r.repaired, r.reason);
+  CHECK(r.stretches.size() == base.stretches.size() + 1);
+  // The made-up stretch has no true excess to find (its clipped rates are wrong, and the repair
+  // only adds beyond the limit), so the return is matched only as far as the other stretches can.
+  MESSAGE("return residual ", r.return_residual_before_rad.norm(), " rad before, ", r.return_residual_rad.norm(), " after");
+  CHECK(r.return_residual_rad.norm() < 0.5 * r.return_residual_before_rad.norm());
+  const GyroStream repaired = repairedStream(one_apart, r.stretches, repairAmplitudes(r, RepairShape::kHermite),
+                                             RepairShape::kHermite);
+  for (const SaturatedStretch& s : r.stretches) {
+    for (long i = s.first; i < s.last; ++i) CHECK(s.sign * repaired.omega(i, s.gyro) >= c.limit - 1e-12);
+  }
+  GyroStream adjacent = one_apart;
+  clipAt(adjacent, st.last);
+  const SaturationRepair none =
+      repairSaturation(c.chain, c.model.gyros, adjacent, c.p, 0, 2600, adjacent.zero_returns, 0.005, "test");
+  CHECK(none.needed);
+  CHECK_FALSE(none.repaired);
+  CHECK(none.reason ==
+        "a gyro's rate jumps from one limit to the other between two samples (no unsaturated sample between its "
+        "stretches)");
+}

@@ -42,8 +42,10 @@ double excess(const GyroStream& s, const SaturatedStretch& st, double A, RepairS
   const long n = static_cast<long>(t.size());
   const double ha = t[a] - t[a - 1], hb = t[b + 1] - t[b];
   const bool second = shape != RepairShape::kSine;
-  const bool a3 = second && a - 2 >= 0 && !gyroSaturated(s, a - 2, g);
-  const bool b3 = second && b + 2 < n && !gyroSaturated(s, b + 2, g);
+  // Where the sample outside a neighbour is itself clipped (a stretch of the other side one sample
+  // away), the first-order slope over it is a lower bound of the slope's magnitude.
+  const bool a3 = second && a - 2 >= 0 && !gyroSaturated(s, a - 1, g) && !gyroSaturated(s, a - 2, g);
+  const bool b3 = second && b + 2 < n && !gyroSaturated(s, b + 1, g) && !gyroSaturated(s, b + 2, g);
   const double da = (a3 ? (3 * wa - 4 * s.omega(a - 1, g) + s.omega(a - 2, g)) / (2 * ha) : (wa - s.omega(a - 1, g)) / ha) * T;
   const double db = (b3 ? (-3 * wb + 4 * s.omega(b + 1, g) - s.omega(b + 2, g)) / (2 * hb) : (s.omega(b + 1, g) - wb) / hb) * T;
   const double u2 = u * u, u3 = u2 * u;
@@ -157,12 +159,11 @@ SaturationRepair repairSaturation(const Chain& home, const std::vector<GyroMount
       out.reason = "a saturated stretch reaches the recording's first or last samples";
       return out;
     }
-    bool edges_clear = true;
-    for (long i : {st.first - 2, st.first - 1, st.last, st.last + 1}) {
-      edges_clear = edges_clear && !gyroSaturated(stream, i, st.gyro);
-    }
-    if (!edges_clear) {
-      out.reason = "two saturated stretches of one gyro are less than two samples apart (no slope between them)";
+    // Each stretch needs an unsaturated neighbour on both sides (its value is the curve's end); a
+    // stretch of the other side one sample beyond it still gives a slope (see excess()).
+    if (gyroSaturated(stream, st.first - 1, st.gyro) || gyroSaturated(stream, st.last, st.gyro)) {
+      out.reason = "a gyro's rate jumps from one limit to the other between two samples (no unsaturated sample "
+                   "between its stretches)";
       return out;
     }
   }
