@@ -78,10 +78,11 @@ TEST_CASE("design: the criterion equals the Fisher information by central differ
   // Compared on the model's default body, whose postures at the chosen points the design returns.
   std::vector<Eigen::Vector3d> points;
   std::vector<Eigen::VectorXd> qs;
-  for (const auto& c : r.chosen) points.push_back(c.position_mm), qs.push_back(c.q_nominal);
+  std::vector<HeldJoints> held;
+  for (const auto& c : r.chosen) points.push_back(c.position_mm), qs.push_back(c.q_nominal), held.push_back(c.held);
   Eigen::VectorXd per_length;
   int reached = 0;
-  const double ours = protocolCriterion(model, {model.defaults()}, points, o, &per_length, &reached);
+  const double ours = protocolCriterion(model, {model.defaults()}, points, o, &per_length, &reached, held);
   CHECK(reached == 1);
   const double theirs = criterionByDifferences(model, model.defaults(), qs, o);
   CHECK(ours == test::relative(theirs, 1e-5));
@@ -134,7 +135,7 @@ TEST_CASE("design: bodies it never saw make every designed point on the nominal 
       for (const auto& c : r.chosen) {
         Eigen::VectorXd q;
         ++total;
-        if (!touchPosture(model, lengths, c.position_mm, q) || (q - c.q_nominal).cwiseAbs().maxCoeff() > o.max_branch_rad) ++off;
+        if (!touchPosture(model, lengths, c.position_mm, q, c.held) || (q - c.q_nominal).cwiseAbs().maxCoeff() > o.max_branch_rad) ++off;
       }
     }
     return static_cast<double>(off) / total;
@@ -148,4 +149,43 @@ TEST_CASE("design: bodies it never saw make every designed point on the nominal 
                                                                                           << " % (4 bodies only)");
   CHECK(with_check <= 0.005);
   CHECK(without > with_check);
+}
+
+TEST_CASE("design: posture instructions lower the bound, and each is a held angle the posture keeps") {
+  const ModelDescription model = builtin::byName("dh6");
+  DesignOptions o;
+  o.bodies = 4;
+  o.candidates = 1000;
+  o.check_bodies = 20;
+  o.random_sets = 0;
+  DesignOptions points_only = o;
+  points_only.posture_instructions = false;
+  const DesignResult with = designProtocol(model, o, {}), without = designProtocol(model, points_only, {});
+  MESSAGE("predicted RMS sigma of the lengths: ", with.criterion_mm, " mm with posture instructions, ", without.criterion_mm,
+          " mm with the points alone");
+  CHECK(with.criterion_mm < 0.8 * without.criterion_mm);
+  for (const auto& c : without.chosen) CHECK(c.held.empty());
+  int instructed = 0;
+  for (const auto& c : with.chosen) {
+    instructed += c.held.empty() ? 0 : 1;
+    for (const auto& [j, v] : c.held) {
+      const std::string& name = model.joints[static_cast<std::size_t>(j)].name;
+      CHECK((name == "elbow_flexion" || name == "wrist_hinge"));
+      // Told to 5°, inside the range, and kept by the nominal posture.
+      CHECK(std::abs(v / o.instruction_step_rad - std::round(v / o.instruction_step_rad)) < 1e-9);
+      CHECK(c.q_nominal[j] == v);
+    }
+    // The instructed posture reaches the point, for the nominal body and for an unseen one.
+    Eigen::VectorXd q;
+    REQUIRE(touchPosture(model, model.defaults(), c.position_mm, q, c.held));
+    CHECK((q - c.q_nominal).norm() < 1e-6);
+    Chain chain(model);
+    chain.setParameters(model.defaults() * 1.05);
+    REQUIRE(touchPosture(model, model.defaults() * 1.05, c.position_mm, q, c.held));
+    ChainData data(chain);
+    forwardKinematics(chain, data, q);
+    CHECK((data.endPosition() - c.position_mm).norm() < 1e-6);
+    for (const auto& [j, v] : c.held) CHECK(q[j] == v);
+  }
+  CHECK(instructed > 0);
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 
 #include "kincal/chain.hpp"
 #include "kincal/error.hpp"
@@ -60,16 +61,57 @@ Eigen::VectorXd startPosture(const ModelDescription& model, const Chain& ik_chai
   return q;
 }
 
-/// The posture the simulator's subject takes at `point`; false when it cannot reach it.
-bool posture(const ModelDescription& model, const Body& b, const Eigen::Vector3d& point, Eigen::VectorXd& q) {
-  ChainData data(b.ik_chain);
-  const IkResult r = solveInverseKinematics(b.ik_chain, data, point, startPosture(model, b.ik_chain));
+/// The posture the simulator's subject takes at `point` under the instruction `held` (those joints
+/// at their angles, the club's roll at home, the others by inverse kinematics from the start
+/// posture); false when it cannot reach it.
+bool posture(const ModelDescription& model, const Body& b, const Eigen::Vector3d& point, Eigen::VectorXd& q,
+             const HeldJoints& held = {}) {
+  const Chain* ik = &b.ik_chain;
+  std::optional<Chain> instructed;
+  if (!held.empty()) {
+    instructed.emplace(b.ik_chain);
+    for (const auto& [j, v] : held) instructed->freezeJoint(j, v);
+    ik = &*instructed;
+  }
+  Eigen::VectorXd q0 = startPosture(model, *ik);
+  for (const auto& [j, v] : held) q0[j] = v;
+  ChainData data(*ik);
+  const IkResult r = solveInverseKinematics(*ik, data, point, q0);
   if (!r.converged || r.residual_mm > 1e-6) return false;
   q = r.q;
   for (int j = 0; j < model.dof(); ++j) {
     if (b.ik_chain.isFrozen(j)) q[j] = 0.0;
   }
+  for (const auto& [j, v] : held) q[j] = v;
   return true;
+}
+
+/// The posture instructions offered with a candidate posture q: none (the club's roll at home
+/// only), the wrist at home, the elbow held at q's angle, and both (each angle rounded to the
+/// step, as a subject is told it); those that would hold no joint of this model are left out.
+std::vector<HeldJoints> instructionsFor(const ModelDescription& model, const Chain& ik_chain, const Eigen::VectorXd& q,
+                                        const DesignOptions& o) {
+  std::vector<HeldJoints> out{{}};
+  if (!o.posture_instructions) return out;
+  HeldJoints wrist, elbow;
+  for (int j = 0; j < model.dof(); ++j) {
+    if (ik_chain.isFrozen(j)) continue;
+    const std::string& name = model.joints[static_cast<std::size_t>(j)].name;
+    const double told = std::round(q[j] / o.instruction_step_rad) * o.instruction_step_rad;
+    if (name.find("wrist") != std::string::npos) wrist.emplace_back(j, 0.0);
+    if (name.find("elbow") != std::string::npos && told >= ik_chain.lowerLimits()[j] &&
+        told <= ik_chain.upperLimits()[j]) {
+      elbow.emplace_back(j, told);
+    }
+  }
+  if (!wrist.empty()) out.push_back(wrist);
+  if (!elbow.empty()) out.push_back(elbow);
+  if (!wrist.empty() && !elbow.empty()) {
+    HeldJoints both = elbow;
+    both.insert(both.end(), wrist.begin(), wrist.end());
+    out.push_back(both);
+  }
+  return out;
 }
 
 /// The mount model's reciprocal condition at q (0 when M(q) is rank deficient): where the gyros
@@ -144,8 +186,8 @@ std::vector<Eigen::VectorXd> designPopulation(const ModelDescription& model, con
 }
 
 bool touchPosture(const ModelDescription& model, const Eigen::VectorXd& lengths, const Eigen::Vector3d& point,
-                  Eigen::VectorXd& q) {
-  return posture(model, Body(model, lengths), point, q);
+                  Eigen::VectorXd& q, const HeldJoints& held) {
+  return posture(model, Body(model, lengths), point, q, held);
 }
 
 /// The bodies every candidate is checked on: `check_bodies` drawn like the population (another
@@ -160,7 +202,10 @@ static std::vector<Eigen::VectorXd> checkPopulation(const ModelDescription& mode
 
 double protocolCriterion(const ModelDescription& model, const std::vector<Eigen::VectorXd>& bodies,
                          const std::vector<Eigen::Vector3d>& points, const DesignOptions& o,
-                         Eigen::VectorXd* per_length, int* reached) {
+                         Eigen::VectorXd* per_length, int* reached, const std::vector<HeldJoints>& held) {
+  if (!held.empty() && held.size() != points.size()) {
+    throw InputError(format("design: %zu posture instructions for %zu points", held.size(), points.size()));
+  }
   const int nl = static_cast<int>(model.parameters.size()), dof = model.dof();
   const Eigen::VectorXd prior = priorDiagonal(nl, dof, o);
   Eigen::VectorXd sum = Eigen::VectorXd::Zero(nl);
@@ -169,9 +214,9 @@ double protocolCriterion(const ModelDescription& model, const std::vector<Eigen:
     const Body b(model, lengths);
     Eigen::MatrixXd A = prior.asDiagonal();
     bool all = true;
-    for (const auto& p : points) {
+    for (std::size_t k = 0; k < points.size(); ++k) {
       Eigen::VectorXd q;
-      if (!posture(model, b, p, q)) {
+      if (!posture(model, b, points[k], q, held.empty() ? HeldJoints{} : held[k])) {
         all = false;
         break;
       }
@@ -204,11 +249,13 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
   for (const auto& l : checkPopulation(model, o)) check.emplace_back(model, l);
 
   // Candidates: random postures of the nominal body inside its ranges of motion (a tenth of each
-  // range kept clear at both ends, the held joints at home), their club-head points; kept when
-  // every body reaches them.
+  // range kept clear at both ends, the club's roll at home), their club-head points, each with the
+  // posture instructions offered there; a (point, instruction) pair is kept when every body makes
+  // it the same way.
   Stream rng(o.seed * 0x9E3779B97F4A7C15ull + 7);
   struct Candidate {
     Eigen::Vector3d point;
+    HeldJoints held;
     Eigen::VectorXd q_nominal;
     std::vector<Eigen::MatrixXd> info;  // per body
     std::vector<Eigen::VectorXd> q;     // per body
@@ -228,35 +275,38 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
     forwardKinematics(nominal.chain, nominal_data, q);
     const Eigen::Vector3d p = nominal_data.endPosition();
     if (p.z() < o.min_height_mm) continue;
-    Candidate cand;
-    cand.point = p;
-    bool all = posture(model, nominal, p, cand.q_nominal) &&
-               mountRcond(nominal_mounts, cand.q_nominal, gyros) >= o.min_rcond &&
-               pathRcond(nominal_mounts, start, cand.q_nominal, gyros) >= o.min_rcond;
-    // Made the same way by a body: reached, well conditioned there and on the way from the start
-    // posture, on the nominal body's IK branch.
-    auto madeBy = [&](const Body& body, Eigen::VectorXd& qb) {
-      return posture(model, body, p, qb) && (qb - cand.q_nominal).cwiseAbs().maxCoeff() <= o.max_branch_rad &&
-             mountRcond(nominal_mounts, qb, gyros) >= o.min_rcond &&
-             pathRcond(nominal_mounts, startPosture(model, body.ik_chain), qb, gyros) >= o.min_rcond;
-    };
-    for (std::size_t b = 0; b < bodies.size() && all; ++b) {
-      Eigen::VectorXd qb;
-      all = madeBy(bodies[b], qb);
-      if (all) cand.info.push_back(information(bodies[b].chain, qb, o));
-      if (all) cand.q.push_back(qb);
+    for (const HeldJoints& held : instructionsFor(model, nominal.ik_chain, q, o)) {
+      Candidate cand;
+      cand.point = p;
+      cand.held = held;
+      bool all = posture(model, nominal, p, cand.q_nominal, held) &&
+                 mountRcond(nominal_mounts, cand.q_nominal, gyros) >= o.min_rcond &&
+                 pathRcond(nominal_mounts, start, cand.q_nominal, gyros) >= o.min_rcond;
+      // Made the same way by a body: reached, well conditioned there and on the way from the start
+      // posture, on the nominal body's IK branch.
+      auto madeBy = [&](const Body& body, Eigen::VectorXd& qb) {
+        return posture(model, body, p, qb, held) && (qb - cand.q_nominal).cwiseAbs().maxCoeff() <= o.max_branch_rad &&
+               mountRcond(nominal_mounts, qb, gyros) >= o.min_rcond &&
+               pathRcond(nominal_mounts, startPosture(model, body.ik_chain), qb, gyros) >= o.min_rcond;
+      };
+      for (std::size_t b = 0; b < bodies.size() && all; ++b) {
+        Eigen::VectorXd qb;
+        all = madeBy(bodies[b], qb);
+        if (all) cand.info.push_back(information(bodies[b].chain, qb, o));
+        if (all) cand.q.push_back(qb);
+      }
+      for (std::size_t b = 0; b < check.size() && all; ++b) {
+        Eigen::VectorXd qb;
+        all = madeBy(check[b], qb);
+      }
+      if (all) candidates.push_back(std::move(cand));
     }
-    for (std::size_t b = 0; b < check.size() && all; ++b) {
-      Eigen::VectorXd qb;
-      all = madeBy(check[b], qb);
-    }
-    if (all) candidates.push_back(std::move(cand));
   }
   out.candidates_reachable = static_cast<int>(candidates.size());
   const int K = o.touches;
   if (static_cast<int>(candidates.size()) < K) {
-    throw InputError(format("design: only %zu of %d candidate points are reachable by every body; expected at least "
-                            "--touches %d (hint: more --candidates)",
+    throw InputError(format("design: only %zu (point, instruction) pairs of %d candidate postures are made the same way "
+                            "by every body; expected at least --touches %d (hint: more --candidates)",
                             candidates.size(), o.candidates, K));
   }
 
@@ -349,7 +399,7 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
     }
     if (!best_clear) ++out.unconditioned_moves;
     const Candidate& c = candidates[static_cast<std::size_t>(left[best])];
-    out.chosen.push_back({c.point, c.q_nominal});
+    out.chosen.push_back({c.point, c.q_nominal, c.held});
     at = c.q_nominal;
     for (std::size_t b = 0; b < bodies.size(); ++b) at_body[b] = c.q[b];
     left.erase(left.begin() + static_cast<std::ptrdiff_t>(best));

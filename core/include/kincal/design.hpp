@@ -3,8 +3,9 @@
 /// the lengths, averaged over a population of bodies (docs/protocol_design.md).
 ///
 /// The model of one calibration touch (what calibrate sees): the club's contact point at a known
-/// rig point p, the posture q the subject takes there (the simulator's rule: inverse kinematics
-/// from the model's start posture, the club's roll at home, inside the ranges of motion), the
+/// rig point p, the posture q the subject takes there under its posture instruction (the
+/// simulator's rule: the instructed joints held, the others by inverse kinematics from the model's
+/// start posture, the club's roll at home, inside the ranges of motion), the
 /// residual r = FK(θ, q_measured) − p with θ = the body lengths, every joint's zero offset (the
 /// zero posture's error) and every joint's scale (a proxy for the gyros' gain errors, which reach
 /// the angles in proportion to how far each joint turned). Errors in variables: the angles carry
@@ -16,7 +17,7 @@
 /// The criterion (A-optimal on the lengths): for each body b of the population the covariance
 /// C_b = (Λ₀ + Σ_touches I_b,touch)⁻¹; the criterion is the RMS over the lengths and the bodies of
 /// √diag(C_b) (mm), i.e. √(mean_b trace(C_b,lengths) / n_lengths). The design chooses K of the
-/// candidate points, greedily (each step the point that lowers the criterion most), then exchanges
+/// candidate (point, instruction) pairs, greedily (each step the point that lowers the criterion most), then exchanges
 /// points while that lowers it (Fedorov's exchange). The chosen points are put in session order by
 /// nearest neighbour in joint space from the start posture, which keeps the moves between touches
 /// short.
@@ -56,12 +57,24 @@ struct DesignOptions {
   int check_bodies = 200;
   /// The IK branch: no joint of a body's posture more than this from the nominal body's.
   double max_branch_rad = 0.8;
+  /// Posture instructions as a design variable: each candidate point is also offered with the
+  /// wrist held at home, the elbow held at the candidate posture's angle, and both (the angles
+  /// rounded to `instruction_step_rad`, as a subject is told them). Off: the points alone, each
+  /// reached with only the club's roll at home.
+  bool posture_instructions = true;
+  double instruction_step_rad = 0.08726646259971647;  ///< 5°
 };
+
+/// A posture instruction: the joints the subject holds at given angles while touching (besides
+/// the club's roll, always at home); the others follow from the point (inverse kinematics from
+/// the model's start posture).
+using HeldJoints = std::vector<std::pair<int, double>>;
 
 /// One designed (or compared) point, with the nominal body's posture there.
 struct DesignPoint {
   Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();
   Eigen::VectorXd q_nominal;  ///< the posture of the model's default body (rad)
+  HeldJoints held;            ///< the posture instruction (empty: only the club's roll at home)
 };
 
 /// What `designProtocol` found.
@@ -90,17 +103,18 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
 
 /// The criterion (mm) of `points` over bodies given by their length vectors, with `options`'
 /// noise and priors; `per_length` (optional) gets the RMS σ per length. Bodies that cannot reach
-/// a point are left out; `reached` (optional) gets how many were used. Throws InputError when no
-/// body reaches every point.
+/// a point are left out; `reached` (optional) gets how many were used; `held` (empty, or one per
+/// point) the posture instructions. Throws InputError when no body reaches every point.
 double protocolCriterion(const ModelDescription& model, const std::vector<Eigen::VectorXd>& bodies,
                          const std::vector<Eigen::Vector3d>& points, const DesignOptions& options,
-                         Eigen::VectorXd* per_length = nullptr, int* reached = nullptr);
+                         Eigen::VectorXd* per_length = nullptr, int* reached = nullptr,
+                         const std::vector<HeldJoints>& held = {});
 
 /// The posture a subject with `lengths` (mm) takes to touch `point` as the simulator's subject does
-/// (inverse kinematics from the model's start posture, the held joints at home); false when it
-/// cannot reach it.
+/// (inverse kinematics from the model's start posture, the club's roll at home and the joints of
+/// `held` at their angles); false when it cannot reach it.
 bool touchPosture(const ModelDescription& model, const Eigen::VectorXd& lengths, const Eigen::Vector3d& point,
-                  Eigen::VectorXd& q);
+                  Eigen::VectorXd& q, const HeldJoints& held = {});
 
 /// The population of `options` for `model`: `bodies` length vectors (mm), deterministic in the seed.
 std::vector<Eigen::VectorXd> designPopulation(const ModelDescription& model, const DesignOptions& options);

@@ -25,7 +25,7 @@ namespace {
 
 constexpr const char* kUsage =
     "kincal design --model NAME --touches K --baseline FILE -o PROTOCOL.json [--candidates N] [--bodies B] [--seed S] "
-    "[--angle-sigma RAD] [--position-sigma MM] [--random-sets R] [--min-rcond R] [--force] [--json]";
+    "[--angle-sigma RAD] [--position-sigma MM] [--random-sets R] [--min-rcond R] [--points-only] [--force] [--json]";
 
 /// The touches of a protocol, study or simulate config: /touches, else /defaults/touches.
 json touchesOf(const json& doc, const std::string& file) {
@@ -76,6 +76,7 @@ int designCommand(const Args& args) {
       "random-sets", po::value<int>()->default_value(50), "random K-subsets of the candidates to compare with")(
       "min-rcond", po::value<double>()->default_value(0.25),
       "leave out postures and moves where the mount model's reciprocal condition is below this")(
+      "points-only", "no posture instructions: every point reached with only the club's roll at home")(
       "force", "overwrite an existing protocol file")("json", "print one JSON object instead of the table");
   bool help = false;
   const auto vm = parseArgs(args, desc, {}, help);
@@ -85,8 +86,10 @@ int designCommand(const Args& args) {
         "Chooses K rig points for the calibration touches that minimise the expected error of the lengths (A-optimal "
         "on the errors-in-variables Fisher information, with the zero posture and the gyro gains as nuisance "
         "parameters under calibrate's priors), averaged over a population of bodies so it does not depend on who "
-        "stands there; each subject reaches a point as the simulator's subject does (inverse kinematics from the "
-        "model's start posture, the club's roll at home). Prints the predicted RMS sigma of the lengths for the "
+        "stands there, together with a posture instruction per touch: none, the wrist at home, the elbow held at an "
+        "angle (to 5 degrees), or both; each subject makes a touch as the simulator's subject does (the instructed "
+        "joints held, the others by inverse kinematics from the model's start posture, the club's roll at home). "
+        "Prints the predicted RMS sigma of the lengths for the "
         "design, the baseline and the random sets, and writes a protocol file: {touches, identify, calibrate, "
         "design} — its touches are the simulator's, and a study's protocols take the file as {\"file\": PATH}. "
         "docs/protocol_design.md.",
@@ -107,6 +110,7 @@ int designCommand(const Args& args) {
   o.position_sigma_mm = vm["position-sigma"].as<double>();
   o.random_sets = vm["random-sets"].as<int>();
   o.min_rcond = vm["min-rcond"].as<double>();
+  o.posture_instructions = vm.count("points-only") == 0;
   if (!(o.min_rcond >= 0 && o.min_rcond < 1)) throw InputError(format("--min-rcond: expected 0..1, got %g", o.min_rcond));
   if (o.touches < 1 || o.touches > 100) throw InputError(format("--touches: expected 1..100, got %d", o.touches));
   if (o.candidates < o.touches || o.candidates > 100000) {
@@ -146,8 +150,16 @@ int designCommand(const Args& args) {
   for (std::size_t k = 0; k < r.chosen.size(); ++k) {
     const std::string id = format("D%zu", k + 1);
     const Eigen::Vector3d& p = r.chosen[k].position_mm;
-    touches.push_back({{"id", id}, {"point", "R" + std::to_string(k + 1)},
-                       {"position_mm", {round3(p.x()), round3(p.y()), round3(p.z())}}, {"time", "window"}});
+    json touch = {{"id", id}, {"point", "R" + std::to_string(k + 1)},
+                  {"position_mm", {round3(p.x()), round3(p.y()), round3(p.z())}}, {"time", "window"}};
+    // The posture instruction: the joints held at their angles (the simulator's subject holds
+    // them; the club's roll is at home in every touch).
+    if (!r.chosen[k].held.empty()) {
+      json held = json::object();
+      for (const auto& [j, v] : r.chosen[k].held) held[model.joints[static_cast<std::size_t>(j)].name] = v;
+      touch["held_rad"] = held;
+    }
+    touches.push_back(touch);
     calibrate.push_back(id);
   }
   const double median = r.random_criteria_mm.empty() ? -1.0 : r.random_criteria_mm[r.random_criteria_mm.size() / 2];
@@ -170,6 +182,8 @@ int designCommand(const Args& args) {
                  {"random_median_mm", median},
                  {"min_rcond", o.min_rcond},
                  {"unconditioned_moves", r.unconditioned_moves},
+                 {"posture_instructions", o.posture_instructions},
+                 {"instruction_step_rad", o.instruction_step_rad},
                  {"postures_nominal_rad", json::array()}};
   for (const auto& c : r.chosen) design["postures_nominal_rad"].push_back(vec(c.q_nominal));
   json protocol = {{"notes", format("kincal design --model %s --touches %d: %d rig points chosen A-optimally for %d bodies "
@@ -185,7 +199,8 @@ int designCommand(const Args& args) {
     std::cout << design.dump() << "\n";
     return kExitOk;
   }
-  std::cout << format("design %s, %d touches, %d bodies, %d of %d candidates reachable by every body\n",
+  std::cout << format("design %s, %d touches, %d bodies, %d (point, instruction) pairs from %d candidate postures made the "
+                      "same way by every body\n",
                       model.name.c_str(), o.touches, r.bodies, r.candidates_reachable, o.candidates);
   std::cout << "predicted RMS sigma of the lengths (mm), errors in variables, sigma_q " << format("%g", o.angle_sigma_rad)
             << " rad, sigma_p " << format("%g", o.position_sigma_mm) << " mm:\n";

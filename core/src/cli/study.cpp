@@ -270,7 +270,7 @@ Protocol parseProtocol(const std::string& name, const json& given, const std::st
         problems.push_back(tp + ": expected an object, got " + shown(t));
         continue;
       }
-      checkKeys(t, tp, {"id", "point", "position_mm", "time", "wrist_at_home"}, problems);
+      checkKeys(t, tp, {"id", "point", "position_mm", "time", "wrist_at_home", "held_rad"}, problems);
       if (!t.contains("id") || !t["id"].is_string() || t["id"].get<std::string>().empty()) {
         problems.push_back(tp + "/id: expected a touch id such as \"C1\"");
       } else {
@@ -303,6 +303,11 @@ Protocol parseProtocol(const std::string& name, const json& given, const std::st
       if (t.contains("wrist_at_home") && !t["wrist_at_home"].is_boolean()) {
         problems.push_back(tp + "/wrist_at_home: expected true or false, got " +
                            shown(t["wrist_at_home"]));
+      }
+      // The posture instruction's joints and angles are checked by the simulator (its model).
+      if (t.contains("held_rad") && !t["held_rad"].is_object()) {
+        problems.push_back(tp + "/held_rad: expected an object {joint name: angle in rad}, got " +
+                           shown(t["held_rad"]));
       }
     }
   }

@@ -80,6 +80,11 @@ json truthJson(const ModelDescription& model, const Generated& g) {
     j["touches"].push_back({{"id", tp.spec.id}, {"point", tp.spec.point}, {"target_mm", vec(tp.spec.position_mm)},
                             {"contact_mm", vec(tp.contact_mm)}, {"q", vec(tp.q)}, {"wrist_at_home", tp.spec.wrist_at_home},
                             {"hold_s", {tp.hold.start_s, tp.hold.end_s}}});
+    if (!tp.held.empty()) {
+      json held = json::object();
+      for (const auto& [k, v] : tp.held) held[model.joints[static_cast<std::size_t>(k)].name] = v;
+      j["touches"].back()["held_rad"] = held;
+    }
   }
   j["swings"] = json::array();
   if (sim.has_swing) {

@@ -216,7 +216,7 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
   for (std::size_t k = 0; k < cfg["touches"].size(); ++k) {
     const std::string p = "/touches/" + std::to_string(k);
     const json& t = cfg["touches"][k];
-    c.object(t, p, {"id", "point", "position_mm", "time", "wrist_at_home"});
+    c.object(t, p, {"id", "point", "position_mm", "time", "wrist_at_home", "held_rad"});
     TouchPlan tp;
     tp.spec.id = c.string(t, p, "id", "");
     if (tp.spec.id.empty()) c.fail(p + "/id", "missing (a touch id such as \"I1\")");
@@ -242,16 +242,47 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
     } while (offset.squaredNorm() > 1.0);
     tp.contact_mm = tp.spec.position_mm + sim.profile.touch_radius_mm * offset;
     tp.spec.position_sigma_mm = sim.profile.touch_radius_mm / std::sqrt(5.0);
-    // The posture: IK with the club's roll at home (thesis 3.2.1), and the wrist too when asked.
+    // The posture instruction: joints the subject holds at given angles while touching (e.g. the
+    // elbow bent 60°, the wrist at home); the others follow from the point.
+    std::map<int, double> held;
+    if (t.contains("held_rad")) {
+      const json& h = t["held_rad"];
+      if (!h.is_object() || h.empty()) c.fail(p + "/held_rad", "expected an object {joint name: angle in rad}, got " + h.dump());
+      for (const auto& item : h.items()) {
+        int j = -1;
+        std::string names;
+        for (int i = 0; i < dof; ++i) {
+          const std::string& name = model.joints[static_cast<std::size_t>(i)].name;
+          if (name == item.key()) j = i;
+          names += (i ? ", " : "") + name;
+        }
+        if (j < 0) c.fail(p + "/held_rad/" + item.key(), "unknown joint of model \"" + model.name + "\"; known: " + names);
+        const double v = c.number(h, p + "/held_rad", item.key().c_str(), 0.0);
+        if (v < chain.lowerLimits()[j] || v > chain.upperLimits()[j]) {
+          c.fail(p + "/held_rad/" + item.key(), format("expected an angle inside the joint's range of motion %.4f..%.4f rad, got %.17g",
+                                                        chain.lowerLimits()[j], chain.upperLimits()[j], v));
+        }
+        if (tp.spec.wrist_at_home && isWristJoint(item.key())) {
+          c.fail(p + "/held_rad/" + item.key(), "the touch has wrist_at_home: true, which holds this joint at 0 already");
+        }
+        held[j] = v;
+      }
+    }
+    // The posture: IK with the club's roll at home (thesis 3.2.1), the wrist too when asked, and the
+    // instructed joints at their angles.
     Chain ik_chain = chain;
     for (int j = 0; j < dof; ++j) {
       const std::string& name = model.joints[static_cast<std::size_t>(j)].name;
-      if (name == "club_roll" || (tp.spec.wrist_at_home && isWristJoint(name))) ik_chain.freezeJoint(j, 0.0);
+      if (held.count(j)) {
+        ik_chain.freezeJoint(j, held[j]);
+      } else if (name == "club_roll" || (tp.spec.wrist_at_home && isWristJoint(name))) {
+        ik_chain.freezeJoint(j, 0.0);
+      }
     }
     ChainData ik_data(ik_chain);
     Eigen::VectorXd q0 = q_start;
     for (int j = 0; j < dof; ++j) {
-      if (ik_chain.isFrozen(j)) q0[j] = 0.0;
+      if (ik_chain.isFrozen(j)) q0[j] = held.count(j) ? held[j] : 0.0;
     }
     IkResult ik;
     try {
@@ -263,8 +294,9 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
     }
     tp.q = ik.q;
     for (int j = 0; j < dof; ++j) {
-      if (ik_chain.isFrozen(j)) tp.q[j] = 0.0;
+      if (ik_chain.isFrozen(j)) tp.q[j] = held.count(j) ? held[j] : 0.0;
     }
+    tp.held = held;
     checkInRange(chain, tp.q, where + p, "the touch posture");
     sim.touches.push_back(tp);
   }

@@ -175,6 +175,7 @@ struct TouchPlan {
   TouchSpec spec;
   Eigen::Vector3d contact_mm;  // where the contact point really is
   Eigen::VectorXd q;
+  std::map<int, double> held;  // the posture instruction: joints held at these angles (rad)
   TimeWindow hold;             // the whole still hold
   TimeWindow used;             // the window the session announces / the marker spans
 };

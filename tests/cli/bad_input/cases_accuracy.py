@@ -23,3 +23,33 @@ CASES = [
           'still: ', '; touch "I2": the window 8.2..9.2 s is not still: '],
          files={"s": session(), "s/session.json": swing_windows(), "cfg.json": demo_config()}),
 ]
+
+
+def instructed(held, wrist_at_home=False):
+    """A one-subject simulate config whose calibration touch C1 carries the posture instruction `held`."""
+    touch = {"id": "C1", "point": "P3", "position_mm": [600, 600, 600], "time": "window", "held_rad": held}
+    if wrist_at_home:
+        touch["wrist_at_home"] = True
+    return json_file({"subjects": [{"id": "h1", "model": "dh6", "profile": "mems_consumer", "seed": 5,
+                                    "body": {"stature_mm": 1750}, "touches": [
+                                        {"id": "I1", "point": "P1", "position_mm": [300, 850, 650], "time": "marker",
+                                         "wrist_at_home": True}, touch]}]})
+
+
+CASES += [
+    Case("simulate: posture instruction names no joint of the model", ["simulate", "{d}/sim.json", "-o", "{d}/out"], 2,
+         ['/subjects/0/touches/1/held_rad/elbow: unknown joint of model "dh6"; known: waist_rotation, shoulder_abduction, '
+          'shoulder_flexion, elbow_flexion, wrist_hinge, club_roll'],
+         files={"sim.json": instructed({"elbow": 1.0})}),
+    Case("simulate: posture instruction outside the joint's range", ["simulate", "{d}/sim.json", "-o", "{d}/out"], 2,
+         ["/subjects/0/touches/1/held_rad/elbow_flexion: expected an angle inside the joint's range of motion "
+          "-0.1745..2.6180 rad, got 3"],
+         files={"sim.json": instructed({"elbow_flexion": 3.0})}),
+    Case("simulate: posture instruction holds a wrist already at home", ["simulate", "{d}/sim.json", "-o", "{d}/out"], 2,
+         ["/subjects/0/touches/1/held_rad/wrist_hinge: the touch has wrist_at_home: true, which holds this joint at 0 "
+          "already"],
+         files={"sim.json": instructed({"wrist_hinge": 0.2}, wrist_at_home=True)}),
+    Case("simulate: posture instruction not an object", ["simulate", "{d}/sim.json", "-o", "{d}/out"], 2,
+         ["/subjects/0/touches/1/held_rad: expected an object {joint name: angle in rad}, got 1.0"],
+         files={"sim.json": instructed(1.0)}),
+]
