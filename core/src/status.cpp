@@ -239,14 +239,37 @@ RunQuality assessRun(const RunResult& run, const QualityRules& rules) {
                    c.saturated_before_impact, impact + 1,
                    repair && !repair->reason.empty() ? (" (not repaired: " + repair->reason + ")").c_str() : ""));
     }
-    if (c.saturated_swing_samples > c.saturated_before_impact) {
+    // A swing is fastest at impact. When the gyros turn fastest only after the samples that could be
+    // integrated (the mount model near-singular from there on), and the impact found among those is
+    // well before it, the downswing was cut off: that "impact" is another moment of the swing.
+    long fastest = -1;
+    if (t.analysed >= 0 && t.analysed < n && rec.gyro && swing && swing->first_sample >= 0 &&
+        swing->first_sample + n <= rec.gyro->omega.rows()) {
+      double peak = -1.0;
+      for (long i = 0; i < n; ++i) {
+        const double v = rec.gyro->omega.row(swing->first_sample + i).cwiseAbs().sum();
+        if (v > peak) peak = v, fastest = i;
+      }
+    }
+    const double margin_s = 0.1;
+    const bool cut_off = fastest >= 0 && fastest >= t.analysed && impact >= 0 && impact < n &&
+                         t.t_s[fastest] - t.t_s[impact] > margin_s;
+    if (c.saturated_swing_samples > c.saturated_before_impact && !cut_off) {
       s.add(Quality::kWarning, format("%ld samples after impact are saturated: the follow-through is not reliable",
                                       c.saturated_swing_samples - c.saturated_before_impact));
     }
     if (t.analysed >= 0 && t.analysed < n) {
-      s.add(Quality::kWarning, format("the figures come from the first %ld of %ld samples: the mount model is "
-                                      "near-singular from there on",
-                                      t.analysed, n));
+      if (cut_off) {
+        s.add(Quality::kFailed,
+              format("the mount model is near-singular from t = %.3f s, before the swing's fastest moment (t = %.3f s, "
+                     "where the impact is): the impact found at t = %.3f s is another moment of the swing, so the miss "
+                     "and the impact speed are not measured",
+                     t.t_s[t.analysed], t.t_s[fastest], t.t_s[impact]));
+      } else {
+        s.add(Quality::kWarning, format("the figures come from the first %ld of %ld samples: the mount model is "
+                                        "near-singular from there on",
+                                        t.analysed, n));
+      }
     }
     if (!std::isfinite(t.figures.impact_speed_mps) || (t.ball_mm && !std::isfinite(t.figures.miss_mm))) {
       s.add(Quality::kFailed, "the impact speed or the miss is not a finite number");

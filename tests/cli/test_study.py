@@ -49,7 +49,7 @@ header = [l for l in lines if l.startswith("cell ")]
 check(len(header) == 1 and header[0].split() == ["cell", "ok", "fail", "bnd", "link", "cover", "sh", "so", "ua", "f", "c",
                                                  "RMS/CRLB", "miss", "max", "|dv|"], f"table header: {header}")
 ball = [l for l in lines if l.startswith("at the ball ")]
-check(len(ball) == 1 and ball[0].split() == ["at", "the", "ball", "sdmiss", "across", "bcov", "sdv", "vcov"],
+check(len(ball) == 1 and ball[0].split() == ["at", "the", "ball", "sdmiss", "across", "bcov", "sdv", "vcov", "tfail"],
       f"error-at-the-ball header: {ball}")
 # The first table (the lengths) and the second (the error at the ball) each have a row per cell.
 first = lines[:next((i for i, l in enumerate(lines) if l.startswith("at the ball ")), len(lines))]
@@ -70,7 +70,7 @@ PER_TRIAL = {"seed": ("1", (2,)), "scale": ("1", (2,)), "stature_mm": ("mm", (2,
              "truth_impact_speed": ("m/s", (2,)), "speed_error": ("m/s", (2,)), "path_rms_error_mm": ("mm", (2,)),
              "converged": ("1", (2,)), "at_bound": ("1", (2,)), "chi2": ("1", (2,)),
              "residual_rms_mm": ("mm", (2,)), "seconds": ("s", (2,))}
-SUMMARY = ["index", "profile", "protocol", "noise_level", "trials", "ok", "failed", "not_converged", "at_bound",
+SUMMARY = ["index", "profile", "protocol", "noise_level", "trials", "ok", "failed", "not_converged", "trajectory_failed", "at_bound",
            "mean_link_error_mm", "median_link_error_mm", "rms_error_mm", "crlb_rms_mm", "rms_over_crlb", "identify_rms_error_mm", "coverage",
            "identify_coverage", "mean_miss_mm", "max_miss_mm", "mean_abs_speed_error_mps"]
 trial_check = None
@@ -99,8 +99,13 @@ with h5py.File(out1, "r") as f:
               g.attrs["failed"] == status.count("failed") and g.attrs["not_converged"] == status.count("not converged"),
               f"{cell}: counts {status}")
         check(g.attrs["ok"] >= 1, f"{cell}: no trial ran through: {[text(m) for m in g['messages'][()]]}")
+        # A failed trial says why; so does an ok one whose trajectory the run fails (not at the ball).
+        messages = [text(m) for m in g["messages"][()]]
         for k, st in enumerate(status):
-            check((st == "failed") == (text(g["messages"][k]) != ""), f"{cell} trial {k}: status {st}, message")
+            check((st == "failed") == (messages[k] != "" and not messages[k].startswith("trajectory failed: ")),
+                  f"{cell} trial {k}: status {st}, message {messages[k]}")
+        check(g.attrs["trajectory_failed"] == sum(m.startswith("trajectory failed: ") for m in messages),
+              f"{cell}: trajectory_failed {g.attrs['trajectory_failed']}")
         row = rows.get(cell, [""] * 4)
         check(row[1:4] == [str(g.attrs["ok"]), str(2 - g.attrs["ok"]), str(g.attrs["at_bound"])], f"{cell}: row {row}")
         # Bodies: f in 0.9..1.1, stature = 1772.6 f (1450 / 0.818, the thesis subject's assumed
@@ -333,5 +338,25 @@ check(rc == 2 and 'kincal study: --only-cell: no cell "nope"; known: ideal.thesi
       f"--only-cell nope: {rc} {se}")
 rc, so, se = run("study", "configs/study_smoke.json", "-o", os.path.join(TMP, "x.h5"), "--subjects", "0")
 check(rc == 2 and "--subjects: expected 1..100000, got 0" in se, f"--subjects 0: {rc} {se}")
+
+# Analog gyros clip in every downswing; without a return to the zero posture after the swing the
+# repair cannot be made, every run fails its trajectory, and the study keeps those figures out of
+# the ball's columns and counts them (tfail), each trial saying why.
+with open("configs/study_smoke.json") as f:
+    doc = json.load(f)
+doc["profiles"] = {"analog_rate_gyro": {}}
+clipped = write_json("clipped.json", doc)
+out_clipped = os.path.join(TMP, "clipped.h5")
+rc, so, se = run("study", clipped, "-o", out_clipped)
+check(rc == 0, f"clipped study: {rc} {se}")
+row = [l.split() for l in so.splitlines() if l.startswith("analog_rate_gyro.thesis_rig ")]
+check(len(row) == 2 and row[1][1:] == ["-", "-", "-", "-", "-", "2"], f"the ball's row: {row}\n{so}")
+with h5py.File(out_clipped, "r") as f:
+    g = f["cells/analog_rate_gyro.thesis_rig"]
+    messages = [text(m) for m in g["messages"][()]]
+    check(g.attrs["trajectory_failed"] == 2 and all(
+        m.startswith("trajectory failed: ") and "not repaired: no return to the zero posture after the saturated samples"
+        in m for m in messages), f"trial messages: {messages}")
+    check(all(math.isnan(v) for v in g["miss_mm"][()]), f"no miss from clipped data: {g['miss_mm'][()]}")
 
 finish()

@@ -34,6 +34,7 @@
 #include "kincal/output_file.hpp"
 #include "kincal/integrator.hpp"
 #include "kincal/pipeline.hpp"
+#include "kincal/status.hpp"
 #include "kincal/problem.hpp"
 #include "kincal/provenance.hpp"
 #include "kincal/registry.hpp"
@@ -898,6 +899,18 @@ Trial runTrial(const Study& st, const Cell& cell, std::size_t index, const Model
       }
     }
     t.status = run.converged() ? "ok" : "not converged";
+    // Figures the run itself fails (clipped and not repaired, a downswing cut off by a near-singular
+    // posture, ...) are not measured: they stay out of the ball's columns, and the trial says why.
+    for (const StageQuality& sq : assessRun(run).stages) {
+      if (sq.stage != "trajectory" || sq.status != Quality::kFailed) continue;
+      for (const QualityReason& reason : sq.reasons) {
+        if (reason.level != Quality::kFailed) continue;
+        t.message = "trajectory failed: " + reason.text;
+        break;
+      }
+      t.miss_mm = t.impact_speed_mps = t.path_rms_mm = kNaN;
+      t.miss_sigma_mm = t.speed_sigma_mps = t.across_error_mm = t.across_m2 = kNaN;
+    }
   } catch (const StudyConfigFault&) {
     throw;
   } catch (const std::exception& e) {
@@ -914,6 +927,7 @@ Trial runTrial(const Study& st, const Cell& cell, std::size_t index, const Model
 
 struct Summary {
   std::size_t trials = 0, ok = 0, failed = 0, not_converged = 0;
+  std::size_t trajectory_failed = 0;  ///< ok trials whose trajectory the run fails: not in the ball's figures
   std::size_t at_bound = 0;  ///< ok trials whose final estimate has a value on a bound
   double mean_link_error_mm = kNaN, median_link_error_mm = kNaN;
   Eigen::VectorXd rms_error_mm, crlb_rms_mm, rms_over_crlb, identify_rms_error_mm;
@@ -953,6 +967,7 @@ Summary summarize(const std::vector<const Trial*>& trials, std::size_t p, bool c
     if (t->status == "not converged") ++s.not_converged;
     if (!t->ok()) continue;
     ++s.ok;
+    if (t->message.rfind("trajectory failed: ", 0) == 0) ++s.trajectory_failed;
     if (t->at_bound > 0) ++s.at_bound;
     const Eigen::VectorXd& err = finalError(*t, calibrated);
     const Eigen::VectorXd& sig = finalSigma(*t, calibrated);
@@ -1448,8 +1463,8 @@ int studyCommand(const Args& args) {
                              "ok", "fail", "bnd", "link", "cover");
   for (const auto& n : names) table += format("%6s", initials(n).c_str());
   table += format(" %10s %7s %7s %6s\n", "RMS/CRLB", "miss", "max", "|dv|");
-  std::string ball_table = format("%-*s %7s %7s %6s %7s %6s\n", static_cast<int>(name_width), "at the ball",
-                                  "sdmiss", "across", "bcov", "sdv", "vcov");
+  std::string ball_table = format("%-*s %7s %7s %6s %7s %6s %5s\n", static_cast<int>(name_width), "at the ball",
+                                  "sdmiss", "across", "bcov", "sdv", "vcov", "tfail");
   for (std::size_t c = 0; c < cells.size(); ++c) {
     std::vector<const Trial*> list;
     for (std::size_t k = 0; k < st.subjects; ++k) list.push_back(&trials[c * st.subjects + k]);
@@ -1509,6 +1524,7 @@ int studyCommand(const Args& args) {
     g.attributes["ok"] = ResultValue::integer(static_cast<long long>(s.ok));
     g.attributes["failed"] = ResultValue::integer(static_cast<long long>(s.failed));
     g.attributes["not_converged"] = ResultValue::integer(static_cast<long long>(s.not_converged));
+    g.attributes["trajectory_failed"] = ResultValue::integer(static_cast<long long>(s.trajectory_failed));
     g.attributes["at_bound"] = ResultValue::integer(static_cast<long long>(s.at_bound));
     g.attributes["mean_link_error_mm"] = ResultValue::number(s.mean_link_error_mm);
     g.attributes["median_link_error_mm"] = ResultValue::number(s.median_link_error_mm);
@@ -1572,11 +1588,11 @@ int studyCommand(const Args& args) {
         std::isfinite(ratio_min) ? format("%.2f-%.2f", ratio_min, ratio_max) : std::string("-");
     table += format(" %10s %7s %7s %6s\n", ratio.c_str(), fixed(s.mean_miss_mm, "%.2f").c_str(),
                     fixed(s.max_miss_mm, "%.2f").c_str(), fixed(s.mean_abs_speed_error_mps, "%.3f").c_str());
-    ball_table += format("%-*s %7s %7s %6s %7s %6s\n", static_cast<int>(name_width), cells[c].name.c_str(),
+    ball_table += format("%-*s %7s %7s %6s %7s %6s %5zu\n", static_cast<int>(name_width), cells[c].name.c_str(),
                          fixed(s.mean_miss_sigma_mm, "%.2f").c_str(), fixed(s.mean_across_error_mm, "%.2f").c_str(),
                          fixed(100.0 * s.ball_coverage, "%.0f%%").c_str(),
                          fixed(s.mean_speed_sigma_mps, "%.3f").c_str(),
-                         fixed(100.0 * s.speed_coverage, "%.0f%%").c_str());
+                         fixed(100.0 * s.speed_coverage, "%.0f%%").c_str(), s.trajectory_failed);
     json failures = json::array();
     for (std::size_t k = 0; k < list.size(); ++k) {
       if (!list[k]->ok()) {
@@ -1596,6 +1612,7 @@ int studyCommand(const Args& args) {
          {"ok", s.ok},
          {"failed", s.failed},
          {"not_converged", s.not_converged},
+         {"trajectory_failed", s.trajectory_failed},
          {"at_bound", s.at_bound},
          {"mean_link_error_mm", numberOrNull(s.mean_link_error_mm)},
          {"median_link_error_mm", numberOrNull(s.median_link_error_mm)},
@@ -1635,7 +1652,9 @@ int studyCommand(const Args& args) {
                  "|dv|: mean |impact speed error| (m/s)\n"
                  "at the ball: sdmiss, sdv: mean predicted 1 sigma of the miss (mm) and of the impact speed (m/s);\n"
                  "across: mean error of the club head at impact across the path (mm); bcov: the predicted covariance\n"
-                 "covers it (chi2, 2 dof, 95 %); vcov: |speed error| <= 1.96 predicted sigma\nRMS per length (mm): "
+                 "covers it (chi2, 2 dof, 95 %); vcov: |speed error| <= 1.96 predicted sigma; tfail: ok trials whose\n"
+                 "trajectory the run fails (clipped and not repaired, cut off before impact): not in the ball's figures\n"
+                 "RMS per length (mm): "
               << legend << "\n";
     std::cout << format("wrote %s (%.1f s)\n", output.c_str(), seconds);
   }
