@@ -186,6 +186,14 @@ TEST_CASE("design: posture instructions lower the bound, and each is a held angl
     forwardKinematics(chain, data, q);
     CHECK((data.endPosition() - c.position_mm).norm() < 1e-6);
     for (const auto& [j, v] : c.held) CHECK(q[j] == v);
+    // Followed 2σ off either way, the instruction still makes the point on the same branch.
+    for (const double sign : {-2.0, 2.0}) {
+      HeldJoints off = c.held;
+      for (auto& [j, v] : off) v += sign * o.instruction_sigma_rad;
+      Eigen::VectorXd qo;
+      CHECK(touchPosture(model, model.defaults(), c.position_mm, qo, off));
+      CHECK((qo - c.q_nominal).cwiseAbs().maxCoeff() <= o.max_branch_rad);
+    }
   }
   CHECK(instructed > 0);
 }

@@ -284,10 +284,28 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
                  pathRcond(nominal_mounts, start, cand.q_nominal, gyros) >= o.min_rcond;
       // Made the same way by a body: reached, well conditioned there and on the way from the start
       // posture, on the nominal body's IK branch.
-      auto madeBy = [&](const Body& body, Eigen::VectorXd& qb) {
-        return posture(model, body, p, qb, held) && (qb - cand.q_nominal).cwiseAbs().maxCoeff() <= o.max_branch_rad &&
+      auto madeWith = [&](const Body& body, const HeldJoints& h, Eigen::VectorXd& qb) {
+        return posture(model, body, p, qb, h) && (qb - cand.q_nominal).cwiseAbs().maxCoeff() <= o.max_branch_rad &&
                mountRcond(nominal_mounts, qb, gyros) >= o.min_rcond &&
                pathRcond(nominal_mounts, startPosture(model, body.ik_chain), qb, gyros) >= o.min_rcond;
+      };
+      // The instruction followed 2σ off, both ways (a subject holds a told angle only so well).
+      std::vector<HeldJoints> off;
+      for (const double sign : {-2.0, 2.0}) {
+        if (held.empty() || !(o.instruction_sigma_rad > 0)) break;
+        HeldJoints h = held;
+        for (auto& [j, v] : h) {
+          v = std::clamp(v + sign * o.instruction_sigma_rad, nominal.chain.lowerLimits()[j], nominal.chain.upperLimits()[j]);
+        }
+        off.push_back(h);
+      }
+      auto madeBy = [&](const Body& body, Eigen::VectorXd& qb) {
+        if (!madeWith(body, held, qb)) return false;
+        Eigen::VectorXd qo;
+        for (const HeldJoints& h : off) {
+          if (!madeWith(body, h, qo)) return false;
+        }
+        return true;
       };
       for (std::size_t b = 0; b < bodies.size() && all; ++b) {
         Eigen::VectorXd qb;

@@ -7,7 +7,8 @@ only up to there, and the closest approach among those samples (0.75 s before th
 moment) gave a "miss" of 1033 mm and an impact speed of 5 m/s with a warning. The trajectory must
 fail, saying why. The same subject's touches are made under the protocol's posture instructions
 (held_rad: the elbow held at a told angle): the truth's posture keeps each held angle and reaches
-the touch's contact point. test_cut_off_swing.py KINCAL SOURCE_DIR."""
+the touch's contact point; told them within the profile's 0.05 rad, it keeps each within that of the
+told angle. test_cut_off_swing.py KINCAL SOURCE_DIR."""
 import json
 import os
 import sys
@@ -52,7 +53,7 @@ subject = {
                             "shoulder_height": 1368.2036009389453, "shoulder_offset": 219.43071414836567,
                             "upper_arm": 306.91805850094534}},
     "sensor_errors": {"misalignment_rad": 0.01745, "mount_offset_distribution": "uniform", "mount_offset_rad": 0.0349,
-                      "scale_distribution": "gaussian", "scale_factor": 0.03},
+                      "scale_distribution": "gaussian", "scale_factor": 0.03, "instruction_sigma_rad": 0.0},
     "swing": {"follow_through": "full", "id": "swing1", "impact_speed_mps": 40},
     "timing": {"pre_motion_s": 1.5, "return_after_swing": True, "session_s": 90},
     "touches": touches,
@@ -75,6 +76,21 @@ for t, spec in zip(truth["touches"], touches):
         check(q[names.index(joint)] == angle, f"{spec['id']}: {joint} held at {angle}, got {q[names.index(joint)]}")
     check(t.get("held_rad", {}) == spec.get("held_rad", {}), f"{spec['id']}: truth.json names the instruction: {t.get('held_rad')}")
     check(q[5] == 0.0, f"{spec['id']}: the club's roll at home")
+# Followed within the profile's precision (0.05 rad): near the told angle, not on it.
+loose = dict(subject, id="loose", sensor_errors={k: v for k, v in subject["sensor_errors"].items()
+                                                 if k != "instruction_sigma_rad"})
+with open(sim, "w") as f:
+    json.dump({"subjects": [loose]}, f)
+rc, so, se = run("simulate", sim, "-o", os.path.join(TMP, "loose"))
+check(rc == 0, f"simulate loose: {rc} {se}")
+with open(os.path.join(TMP, "loose", "loose", "truth.json")) as f:
+    taken = json.load(f)
+deviations = [taken["touches"][k]["q"][names.index(j)] - a for k, spec in enumerate(touches)
+              for j, a in spec.get("held_rad", {}).items()]
+check(len(deviations) == 9 and all(0 < abs(d) < 4 * 0.05 for d in deviations) and
+      0.02 < float(np.std(deviations)) < 0.1, f"held within the subject's precision: {deviations}")
+check(all(t.get("held_rad", {}) == spec.get("held_rad", {}) for t, spec in zip(taken["touches"], touches)),
+      "truth.json names the instructions as told")
 rc, so, se = run("fk", "--model", "dh6", "--q", ",".join(repr(v) for v in truth["touches"][4]["q"]),
                  *sum((["--param", f"{k}={v!r}"] for k, v in lengths.items()), []), "--json")
 check(rc == 0, f"fk: {rc} {se}")

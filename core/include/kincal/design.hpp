@@ -63,6 +63,9 @@ struct DesignOptions {
   /// reached with only the club's roll at home.
   bool posture_instructions = true;
   double instruction_step_rad = 0.08726646259971647;  ///< 5°
+  /// How closely a subject follows a told angle (1σ, rad): an instructed pair must also be made the
+  /// same way, well conditioned, with every held angle 2σ off (both ways), by every body.
+  double instruction_sigma_rad = 0.05;
 };
 
 /// A posture instruction: the joints the subject holds at given angles while touching (besides

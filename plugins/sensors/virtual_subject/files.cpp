@@ -82,8 +82,8 @@ json truthJson(const ModelDescription& model, const Generated& g) {
                             {"hold_s", {tp.hold.start_s, tp.hold.end_s}}});
     if (!tp.held.empty()) {
       json held = json::object();
-      for (const auto& [k, v] : tp.held) held[model.joints[static_cast<std::size_t>(k)].name] = v;
-      j["touches"].back()["held_rad"] = held;
+      for (const auto& [k, v] : tp.told) held[model.joints[static_cast<std::size_t>(k)].name] = v;
+      j["touches"].back()["held_rad"] = held;  // as told; "q" has the angles taken
     }
   }
   j["swings"] = json::array();

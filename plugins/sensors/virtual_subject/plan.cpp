@@ -108,6 +108,7 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
   Random body_rng(seed * 1000003u + 1u), touch_rng(seed * 1000003u + 2u), offset_rng(seed * 1000003u + 3u);
   // Streams of the newer options (4..6 are generate()'s): unused by default, so old sessions keep their bytes.
   Random offset_uniform_rng(seed * 1000003u + 7u), pre_rng(seed * 1000003u + 8u), return_rng(seed * 1000003u + 9u);
+  Random instruction_rng(seed * 1000003u + 10u);
 
   // --- the body
   Chain chain(model);
@@ -265,7 +266,10 @@ Simulation plan(const ModelDescription& model, const json& cfg, const std::strin
         if (tp.spec.wrist_at_home && isWristJoint(item.key())) {
           c.fail(p + "/held_rad/" + item.key(), "the touch has wrist_at_home: true, which holds this joint at 0 already");
         }
-        held[j] = v;
+        // The subject follows the instruction within its own precision, inside the range.
+        const double e = sim.profile.instruction_sigma_rad * instruction_rng.normal();
+        held[j] = std::clamp(v + e, chain.lowerLimits()[j], chain.upperLimits()[j]);
+        tp.told[j] = v;
       }
     }
     // The posture: IK with the club's roll at home (thesis 3.2.1), the wrist too when asked, and the

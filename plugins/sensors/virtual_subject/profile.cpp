@@ -52,6 +52,7 @@ Profile profileByName(const std::string& name, const JsonChecker& c, const std::
     p.bias_walk_dps_per_sqrt_s = 0.05;
     p.noise_dps_per_sqrt_hz = 0.05;
     p.touch_radius_mm = 3.0;
+    p.instruction_sigma_rad = 0.05;  // a told joint angle held within about 3° (our assumption)
     p.mount_offset_rad = 0.02;
   } else if (name == "mems_consumer") {
     // MPU-6050 class: ±2000 °/s, 16-bit, 1 kHz, 0.005 °/s/√Hz, ±3 % scale, zero-rate offset of
@@ -68,6 +69,7 @@ Profile profileByName(const std::string& name, const JsonChecker& c, const std::
     p.bias_walk_dps_per_sqrt_s = 0.01;
     p.noise_dps_per_sqrt_hz = 0.005;
     p.touch_radius_mm = 3.0;
+    p.instruction_sigma_rad = 0.05;
     p.mount_offset_rad = 0.02;
   } else {
     c.fail(ptr, "unknown profile \"" + name + "\"; known: ideal, analog_rate_gyro, mems_consumer");
@@ -104,12 +106,12 @@ void applyOverrides(Profile& p, const json& cfg, const JsonChecker& c) {
   const std::string ptr = "/sensor_errors";
   c.object(e, ptr, {"scale_factor", "misalignment_rad", "bias_dps", "bias_walk_dps_per_sqrt_s", "noise_dps_per_sqrt_hz",
                     "quantization", "saturation", "touch_radius_mm", "mount_offset_rad", "all", "scale_distribution",
-                    "mount_offset_distribution"});
+                    "mount_offset_distribution", "instruction_sigma_rad"});
   if (e.contains("all")) {
     // "all": false switches every term off (then terms listed beside it switch back on).
     if (!c.boolean(e, ptr, "all", true)) {
       p.scale_factor = p.misalignment_rad = p.bias_dps = p.bias_walk_dps_per_sqrt_s = p.noise_dps_per_sqrt_hz = 0.0;
-      p.touch_radius_mm = p.mount_offset_rad = 0.0;
+      p.touch_radius_mm = p.mount_offset_rad = p.instruction_sigma_rad = 0.0;
       p.quantization = false;
       p.saturation = false;
     }
@@ -130,6 +132,7 @@ void applyOverrides(Profile& p, const json& cfg, const JsonChecker& c) {
   term("bias_walk_dps_per_sqrt_s", p.bias_walk_dps_per_sqrt_s, nullptr);
   term("noise_dps_per_sqrt_hz", p.noise_dps_per_sqrt_hz, nullptr);
   term("touch_radius_mm", p.touch_radius_mm, nullptr);
+  term("instruction_sigma_rad", p.instruction_sigma_rad, nullptr);
   term("mount_offset_rad", p.mount_offset_rad, &p.mount_offset_values);
   p.quantization = c.boolean(e, ptr, "quantization", p.quantization);
   p.saturation = c.boolean(e, ptr, "saturation", p.saturation);

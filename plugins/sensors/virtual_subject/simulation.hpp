@@ -62,6 +62,8 @@ struct Profile {
   bool quantization = true;
   bool saturation = true;
   double touch_radius_mm = 0.0;       ///< contact point uniformly within this ball around the rig point
+  /// A posture instruction ("elbow bent 60°") is followed within N(0, σ²) per held joint (rad).
+  double instruction_sigma_rad = 0.0;
   double mount_offset_rad = 0.0;      ///< per-joint offset of the zero posture from home: σ or half-width
   /// Today's draws by default: scales uniform in ±scale_factor, offsets normal with σ = mount_offset_rad.
   Distribution scale_distribution = Distribution::kUniform;
@@ -175,7 +177,8 @@ struct TouchPlan {
   TouchSpec spec;
   Eigen::Vector3d contact_mm;  // where the contact point really is
   Eigen::VectorXd q;
-  std::map<int, double> held;  // the posture instruction: joints held at these angles (rad)
+  std::map<int, double> held;  // the joints held, at the angles the subject took (rad)
+  std::map<int, double> told;  // the posture instruction: the angles it was told (rad)
   TimeWindow hold;             // the whole still hold
   TimeWindow used;             // the window the session announces / the marker spans
 };
