@@ -240,7 +240,7 @@ TEST_CASE("what the subject cannot do is a clear error") {
   CHECK_THROWS_WITH_AS(sim->simulate(model, cfg, "c: /subjects/0"),
                        "c: /subjects/0/sensor_errors/scale: unknown key; known: scale_factor, misalignment_rad, bias_dps, "
                        "bias_walk_dps_per_sqrt_s, noise_dps_per_sqrt_hz, quantization, saturation, touch_radius_mm, "
-                       "mount_offset_rad, all, scale_distribution, mount_offset_distribution",
+                       "mount_offset_rad, all, scale_distribution, mount_offset_distribution, instruction_sigma_rad",
                        ConfigError);
   cfg = test::subject("s05", "ideal");
   cfg["swing"]["backswing_rad"] = {-1.4, 0.5, 0.6, 0.3, 2.0, 0.0};
