@@ -4,6 +4,7 @@ counters, repeats, aligned columns) and check (named elements, @config by JSON p
 patterns, tolerance files with units, metadata apart, the gyro_adc + ceres_lm goldens).
 test_workflows.py KINCAL SOURCE_DIR, run from the source folder with Debian's python3."""
 import json
+import math
 import os
 import re
 import sys
@@ -211,6 +212,15 @@ if rc == 0:
     d = p["design"]
     check(p["identify"] == ["I1", "I2"] and p["calibrate"] == [f"D{k}" for k in range(1, 7)], f"design ids {p}")
     check([t["id"] for t in p["touches"]] == ["I1", "I2"] + [f"D{k}" for k in range(1, 7)], "design touches")
+    # The session order as a subject is told it: one line per touch, its instruction in degrees.
+    listed = [l for l in so.splitlines() if l.startswith("  D")]
+    check([l.split()[0] for l in listed] == [f"D{k}" for k in range(1, 7)], f"design's touch list:\n{so}")
+    for t, l in zip(p["touches"][2:], listed):
+        held = t.get("held_rad", {})
+        said = l.split("] mm  ", 1)[-1]
+        expected = "reach it freely" if not held else "hold " + ", ".join(
+            f"{j} {round(math.degrees(v)):.0f} deg" for j, v in held.items())
+        check(said == expected, f"{t['id']}: {said!r} vs {expected!r}")
     # the design beats the thesis rig's points and the median random set, by its own bound
     check(0 < d["criterion_mm"] < d["random_median_mm"] and d["criterion_mm"] < d["baseline_criterion_mm"],
           f"design criteria {d['criterion_mm']} {d['random_median_mm']} {d['baseline_criterion_mm']}")

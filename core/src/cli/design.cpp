@@ -221,6 +221,18 @@ int designCommand(const Args& args) {
     std::cout << format("  random sets (%d):    median %.2f, best %.2f, worst %.2f\n", o.random_sets, median,
                         r.random_criteria_mm.front(), r.random_criteria_mm.back());
   }
+  // The session as a subject is told it: the calibration touches in order, each with its instruction.
+  std::cout << "calibration touches in session order (after the identify touches), the club's roll at home:\n";
+  for (std::size_t k = 0; k < r.chosen.size(); ++k) {
+    const Eigen::Vector3d& p = r.chosen[k].position_mm;
+    std::string told;
+    for (const auto& [j, v] : r.chosen[k].held) {
+      told += format("%s%s %.0f deg", told.empty() ? "" : ", ", model.joints[static_cast<std::size_t>(j)].name.c_str(),
+                     v * 180.0 / 3.14159265358979323846);
+    }
+    std::cout << format("  D%-3zu R%-3zu [%7.1f %7.1f %7.1f] mm  %s\n", k + 1, k + 1, p.x(), p.y(), p.z(),
+                        told.empty() ? "reach it freely" : ("hold " + told).c_str());
+  }
   if (r.unconditioned_moves > 0) {
     std::cout << format("  WARNING: %d moves of the session order pass a posture where the mount model's reciprocal "
                         "condition is below %g for some body\n",
