@@ -83,7 +83,8 @@ struct Reader {
     const std::uint64_t n = count();
     need(n * sizeof(double));
     v.numbers.resize(n);
-    std::memcpy(v.numbers.data(), bytes.data() + at, n * sizeof(double));
+    // An empty vector's data() may be null, and memcpy's arguments must never be (even for 0 bytes).
+    if (n > 0) std::memcpy(v.numbers.data(), bytes.data() + at, n * sizeof(double));
     at += n * sizeof(double);
     const std::uint64_t ns = count();
     need(ns * sizeof(std::uint64_t));
