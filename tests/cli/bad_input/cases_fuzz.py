@@ -88,3 +88,21 @@ CASES += [
           " declares 1099511627776 bytes; expected 16 to 5784, the rest of the file"],
          files={"r.h5": touches_with_damaged_heap(size_beyond_the_file)}),
 ]
+
+# ---- result files that still fail inside libhdf5 1.10.8 (fuzz/known/README.md) -----------------
+# Found by fuzz_hdf5 on 2026-12-16 (22:29-22:40 UTC), one per distinct libhdf5 stack. The reading
+# child (kincal/isolated.hpp) turns the two crashes into exit 2; the third overreads a buffer of
+# libhdf5's only under ASan, and kincal's own string reader refuses the reference it yields.
+KNOWN_BUS = "fuzz/known/libhdf5-H5T__bit_copy-sigbus.h5"
+KNOWN_FREE = "fuzz/known/libhdf5-H5O__msg_free_real-segv.h5"
+KNOWN_READ = "fuzz/known/libhdf5-H5A__read-overflow.h5"
+
+CASES += [
+    Case("fuzz: inspect libhdf5 H5T__bit_copy SIGBUS", ["inspect", "{d}/r.h5"], 2,
+         ["r.h5: not a readable kincal result (libhdf5 crashed while reading it: SIGBUS)"], files={"r.h5": copy(KNOWN_BUS)}),
+    Case("fuzz: inspect libhdf5 H5O__msg_free_real SIGSEGV", ["inspect", "{d}/r.h5"], 2,
+         ["r.h5: not a readable kincal result (libhdf5 crashed while reading it: SIGSEGV)"], files={"r.h5": copy(KNOWN_FREE)}),
+    Case("fuzz: inspect libhdf5 H5A__read overflow", ["inspect", "{d}/r.h5"], 2,
+         ["r.h5: /calibrate/correlation @units: string 1 of 1: its global heap reference names object 8, "
+          "which the collection at byte 2048 does not hold (a damaged or forged file?)"], files={"r.h5": copy(KNOWN_READ)}),
+]
