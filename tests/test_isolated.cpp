@@ -67,7 +67,11 @@ TEST_CASE("a kincal::Error in the child is thrown again in the parent, same clas
 TEST_CASE("a child that segfaults is an InputError naming the signal") {
   CHECK(failure(
             [] {
+              // A sanitizer build's SIGSEGV handler (and UBSan's null check) would report and exit 1
+              // instead: the child dies by the signal's default action, as without a sanitizer.
+              std::signal(SIGSEGV, SIG_DFL);
               volatile int* volatile p = nullptr;
+              if (!childMemoryLimited()) std::raise(SIGSEGV);
               *p = 1;
               return std::string("not reached");
             },
