@@ -86,6 +86,17 @@ bool posture(const ModelDescription& model, const Body& b, const Eigen::Vector3d
   return true;
 }
 
+/// The instruction "the wrist at home": every wrist joint (not already held) at 0.
+HeldJoints wristAtHome(const ModelDescription& model, const Chain& ik_chain) {
+  HeldJoints wrist;
+  for (int j = 0; j < model.dof(); ++j) {
+    if (!ik_chain.isFrozen(j) && model.joints[static_cast<std::size_t>(j)].name.find("wrist") != std::string::npos) {
+      wrist.emplace_back(j, 0.0);
+    }
+  }
+  return wrist;
+}
+
 /// The posture instructions offered with a candidate posture q: none (the club's roll at home
 /// only), the wrist at home, the elbow held at q's angle, and both (each angle rounded to the
 /// step, as a subject is told it); those that would hold no joint of this model are left out.
@@ -93,12 +104,12 @@ std::vector<HeldJoints> instructionsFor(const ModelDescription& model, const Cha
                                         const DesignOptions& o) {
   std::vector<HeldJoints> out{{}};
   if (!o.posture_instructions) return out;
-  HeldJoints wrist, elbow;
+  const HeldJoints wrist = wristAtHome(model, ik_chain);
+  HeldJoints elbow;
   for (int j = 0; j < model.dof(); ++j) {
     if (ik_chain.isFrozen(j)) continue;
     const std::string& name = model.joints[static_cast<std::size_t>(j)].name;
     const double told = std::round(q[j] / o.instruction_step_rad) * o.instruction_step_rad;
-    if (name.find("wrist") != std::string::npos) wrist.emplace_back(j, 0.0);
     if (name.find("elbow") != std::string::npos && told >= ik_chain.lowerLimits()[j] &&
         told <= ik_chain.upperLimits()[j]) {
       elbow.emplace_back(j, told);
@@ -386,18 +397,11 @@ DesignResult designProtocol(const ModelDescription& model, const DesignOptions& 
   Eigen::VectorXd at = start;
   for (std::size_t b = 0; b < bodies.size(); ++b) at_body[b] = startPosture(model, bodies[b].ik_chain);
   if (!start_points.empty()) {
-    auto wristHeld = [&](const Body& body) {
-      Body held = body;
-      for (int j = 0; j < dof; ++j) {
-        const std::string& name = model.joints[static_cast<std::size_t>(j)].name;
-        if (name.find("wrist") != std::string::npos) held.ik_chain.freezeJoint(j, 0.0);
-      }
-      return held;
-    };
+    const HeldJoints wrist = wristAtHome(model, nominal.ik_chain);
     Eigen::VectorXd q;
-    if (posture(model, wristHeld(nominal), start_points.back(), q)) at = q;
+    if (posture(model, nominal, start_points.back(), q, wrist)) at = q;
     for (std::size_t b = 0; b < bodies.size(); ++b) {
-      if (posture(model, wristHeld(bodies[b]), start_points.back(), q)) at_body[b] = q;
+      if (posture(model, bodies[b], start_points.back(), q, wrist)) at_body[b] = q;
     }
   }
   std::vector<int> left = chosen;
