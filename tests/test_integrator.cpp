@@ -360,6 +360,37 @@ TEST_CASE(
   }
 }
 
+TEST_CASE("each direction's sensitivities stop at its farthest window or row, with the bits of a whole pass") {
+  // A request whose windows and rows end well inside the stream on both sides of the zero row, and
+  // the same request with the stream's first and last rows added, which walks every step: the
+  // sensitivities asked for are the same to the bit. A pass stopped one step short would leave a
+  // window's last row, or the row farthest from the zero row, unaccumulated.
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  const SensorParameters p = tiltedParameters(model, 6, 0.02);
+  const GyroStream stream = simulate(chain, model.gyros, motion(6, 0.3), p, 1.0, 400);
+  const long n = static_cast<long>(stream.t_s.size());
+  REQUIRE(n > 900);
+  PostureIntegrator integrator(chain, model.gyros, "test");
+  IntegrationRequest bounded;
+  bounded.windows = {{150, 220}, {500, 611}};
+  bounded.rows = {120, 640};
+  IntegrationRequest whole = bounded;
+  whole.rows.push_back(0);
+  whole.rows.push_back(n - 1);
+  const IntegrationResult a = integrator.integrate(stream, p, bounded);
+  const IntegrationResult b = integrator.integrate(stream, p, whole);
+  CHECK(a.q == b.q);
+  for (std::size_t w = 0; w < bounded.windows.size(); ++w) CHECK(a.window_dq_dp[w] == b.window_dq_dp[w]);
+  for (std::size_t r = 0; r < bounded.rows.size(); ++r) CHECK(a.row_dq_dp[r] == b.row_dq_dp[r]);
+  // The zero row alone: no step either way, and dq/dp there is [I 0] (dq/dq0 = I).
+  IntegrationRequest zero_only;
+  zero_only.rows = {400};
+  Eigen::MatrixXd unit = Eigen::MatrixXd::Zero(6, integrator.parameterCount());
+  unit.leftCols(6).setIdentity();
+  CHECK(integrator.integrate(stream, p, zero_only).row_dq_dp[0] == unit);
+}
+
 TEST_CASE("bad streams, windows, rows and gains are errors naming the integrator") {
   const ModelDescription model = builtin::dh6();
   Chain chain(model);

@@ -995,11 +995,22 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
   sens.evaluate(q_row.data(), om.data(), S_zero.data(), f_zero.data(), F_zero.data());
   S = S_zero;
   record(z);
+  // Each direction stops after the farthest row it must record: a row's sensitivity depends only
+  // on the steps before it, so the rows recorded are those of a pass to the stream's ends.
+  Eigen::Index last_forward = z, last_backward = z;
+  for (const auto& [first, last] : request.windows) {
+    last_forward = std::max<Eigen::Index>(last_forward, last - 1);
+    last_backward = std::min<Eigen::Index>(last_backward, first);
+  }
+  for (const long row : request.rows) {
+    last_forward = std::max<Eigen::Index>(last_forward, row);
+    last_backward = std::min<Eigen::Index>(last_backward, row);
+  }
   for (const int direction : {+1, -1}) {
     S = S_zero;
     F0 = F_zero;
     f0 = f_zero;
-    const Eigen::Index end = direction > 0 ? n : -1;
+    const Eigen::Index end = direction > 0 ? last_forward + 1 : last_backward - 1;
     for (Eigen::Index i = z + direction; i != end; i += direction) {
       const Eigen::Index prev = i - direction;
       const double dt = stream.t_s[i] - stream.t_s[prev];

@@ -26,8 +26,9 @@
 /// How (core/src/integrator.cpp): the angles are `MountSolver::integrate`'s, forwards from the zero
 /// row and, for the rows before it, the same call in reversed, negated time with negated rates
 /// (IEEE arithmetic is symmetric under negation: the bits of the scheme with negative steps). The
-/// sensitivities then retrace every step: at each of its three postures x (predictor, corrector,
-/// sample) d f(x)/dp = ∂f/∂q · dx/dp + ∂f/∂p with f = M(q)⁻¹ ω_true(p), ∂f/∂q = −M⁻¹ (∂M/∂q) f from
+/// sensitivities then retrace every step, each direction only as far as its farthest window or
+/// row: at each of its three postures x (predictor, corrector, sample)
+/// d f(x)/dp = ∂f/∂q · dx/dp + ∂f/∂p with f = M(q)⁻¹ ω_true(p), ∂f/∂q = −M⁻¹ (∂M/∂q) f from
 /// the analytic derivative of M (plus the residual term (MᵀM)⁻¹ (∂M/∂q)ᵀ r of the least-squares
 /// solve when there are more gyros than free joints). The misalignments enter through M only:
 /// ∂f/∂m = −M⁻¹ (∂M/∂m) f (plus (MᵀM)⁻¹ (∂M/∂m)ᵀ r), ∂M/∂m nonzero in gyro g's row only, from the
