@@ -163,8 +163,15 @@ if startup:
     print(f"{'  (baseline: every plugin + libhdf5 + libmatio, as before; median of ' + str(startup['fk']['runs']) + ' runs)':42}")
 if batch:
     j1, j2, small = batch["j1_200"], batch["j2_200"], batch["j1_50"]
-    print(f"{'kincal batch, 200 sessions, -j 1':42} {j1['seconds']:8.2f} s {200 / j1['seconds']:8.1f} sessions/s"
+    def rate(run):
+        per_s = 200 / run["seconds"]
+        return f"{per_s:8.1f} sessions/s (>=100 " + ("ok" if per_s >= 100 else f"MISSED ({per_s / 100:.2f} of it)") + ")"
+    print(f"{'kincal batch, 200 sessions, -j 1':42} {j1['seconds']:8.2f} s {rate(j1)}"
           f"  peak {j1['peak_rss_kb'] / 1024:.0f} MB")
+    if "j1_200_no_sensor" in batch:
+        plain = batch["j1_200_no_sensor"]
+        print(f"{'  same, no gyro self-calibration, -j 1':42} {plain['seconds']:8.2f} s {rate(plain)}"
+              f"  peak {plain['peak_rss_kb'] / 1024:.0f} MB")
     speedup = j1["seconds"] / j2["seconds"]
     print(f"{'kincal batch, 200 sessions, -j 2':42} {j2['seconds']:8.2f} s {200 / j2['seconds']:8.1f} sessions/s"
           f"  peak {j2['peak_rss_kb'] / 1024:.0f} MB  speed-up {speedup:.2f}x (>=1.8x "
