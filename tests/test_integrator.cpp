@@ -391,6 +391,49 @@ TEST_CASE("each direction's sensitivities stop at its farthest window or row, wi
   CHECK(integrator.integrate(stream, p, zero_only).row_dq_dp[0] == unit);
 }
 
+TEST_CASE("the columns of dq/dp asked for have the bits of a request for all; the others are NaN") {
+  // dh6 (the block-triangular kernel, which then propagates only the groups asked for) and dh6 with
+  // a seventh gyro (least squares: every column computed, the others set to NaN after).
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  for (const int gyros : {6, 7}) {
+    CAPTURE(gyros);
+    std::vector<GyroMount> mounts = model.gyros;
+    if (gyros == 7) mounts.push_back({"g7_forearm_x", 4, Eigen::Vector3d::UnitX()});
+    SensorParameters p = SensorParameters::zero(6, gyros);
+    p.gyro_scale.setConstant(0.01);
+    p.gyro_bias.setConstant(0.002);
+    p.gyro_tilt.setConstant(0.01);
+    const GyroStream stream = simulate(chain, mounts, motion(6, 0.3), p, 0.6, 100);
+    PostureIntegrator integrator(chain, mounts, "test");
+    IntegrationRequest all;
+    all.windows = {{20, 80}, {300, 420}};
+    all.rows = {10, 500};
+    IntegrationRequest some = all;
+    const int P = integrator.parameterCount();
+    some.columns = {6 + gyros + 2, 6 + gyros, 6 + 2 * gyros + 1};  // two biases and a first tilt
+    const IntegrationResult a = integrator.integrate(stream, p, all);
+    const IntegrationResult b = integrator.integrate(stream, p, some);
+    CHECK(a.q == b.q);
+    std::vector<Eigen::MatrixXd> got = b.window_dq_dp, want = a.window_dq_dp;
+    got.insert(got.end(), b.row_dq_dp.begin(), b.row_dq_dp.end());
+    want.insert(want.end(), a.row_dq_dp.begin(), a.row_dq_dp.end());
+    REQUIRE(got.size() == 4);
+    for (std::size_t m = 0; m < got.size(); ++m) {
+      for (int c = 0; c < P; ++c) {
+        CAPTURE(c);
+        const bool asked = std::find(some.columns.begin(), some.columns.end(), c) != some.columns.end();
+        if (asked) {
+          CHECK(got[m].col(c) == want[m].col(c));
+        } else {
+          CHECK(got[m].col(c).array().isNaN().all());
+        }
+      }
+      CHECK(want[m].allFinite());
+    }
+  }
+}
+
 TEST_CASE("bad streams, windows, rows and gains are errors naming the integrator") {
   const ModelDescription model = builtin::dh6();
   Chain chain(model);
@@ -428,6 +471,12 @@ TEST_CASE("bad streams, windows, rows and gains are errors naming the integrator
       integrator.integrate(stream, p, request),
       "s07: integrator: row 2 outside the stream; expected a row in [0, 101), got -1", InputError);
   request.rows.clear();
+  request.columns = {0, 30};
+  CHECK_THROWS_WITH_AS(integrator.integrate(stream, p, request),
+                       "s07: integrator: column 2 of dq/dp outside the sensor parameters; expected a column in [0, 30), "
+                       "got 30",
+                       InputError);
+  request.columns.clear();
   SensorParameters bad_gain = p;
   bad_gain.gyro_scale[3] = -1.0;
   CHECK_THROWS_WITH_AS(integrator.integrate(stream, bad_gain, request),

@@ -138,6 +138,13 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
     if (estimate.sensor_parameters.size() == p.size()) p = estimate.sensor_parameters;
     IntegrationRequest request;
     for (Eigen::Index r = 0; r < rows; ++r) request.rows.push_back(first_sample + w.lo + r);
+    // The columns used below: the estimate's sensor parameters and every gyro's bias (the angle
+    // noise goes through those).
+    for (const std::string& name : estimate.names) {
+      const auto it = std::find(pack_names.begin(), pack_names.end(), name);
+      if (it != pack_names.end()) request.columns.push_back(static_cast<int>(it - pack_names.begin()));
+    }
+    for (int g = 0; g < ng; ++g) request.columns.push_back(dof + ng + g);
     const IntegrationResult res = integrator.integrate(*gyro, SensorParameters::unpack(p, dof, ng), request);
     dq_dp = res.row_dq_dp;
   }

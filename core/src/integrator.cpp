@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <utility>
 
 #include "dh_step.hpp"
@@ -150,6 +151,9 @@ struct Sensitivity {
   /// group_begin[b + 1]).
   bool blocked = false;
   std::vector<int> order, group_begin;
+  /// evaluateBlocked's groups of P columns to propagate (zero posture, gains, biases, first and
+  /// second tilts): all unless the request names columns (the other kernels compute all).
+  bool chunks[5] = {true, true, true, true, true};
 
   /// `the_mounts` are the nominal mounts; the axes used are those misaligned by p.gyro_tilt.
   Sensitivity(const Chain& the_chain, const std::vector<GyroMount>& the_mounts,
@@ -443,42 +447,55 @@ struct Sensitivity {
     }
     tiltTerms<D>(rot, wp, dms);
     // Row by row in link order: the right-hand side W_r = Σ_k gp(r, k) X_k − ∂ω_true,r/∂p, less
-    // the earlier groups' solution, then the group's 1×1 or 2×2 solve.
+    // the earlier groups' solution, then the group's 1×1 or 2×2 solve. The P columns in 5 groups
+    // of D (zero posture, gains, biases, first and second tilts), those of `chunks` only, each
+    // summed in registers; every entry in the same order as when all P are computed row by row.
     for (int b = 0; b < groups; ++b) {
       const int r0 = begin[b], r1 = begin[b + 1];
       double rhs[2][kP];
       for (int r = r0; r < r1; ++r) {
         double* out = rhs[r - r0];
-        for (int i = 0; i < kP; ++i) out[i] = 0.0;
-        for (int k = 0; k < end[r]; ++k) {
-          const double coef =
-              s[k] * (as[r][0] * cws[k][0] + as[r][1] * cws[k][1] + as[r][2] * cws[k][2]);
-          const double* xr = X + k * kP;
-          for (int i = 0; i < kP; ++i) out[i] += coef * xr[i];
-        }
+        double coef[D];
+        for (int k = 0; k < end[r]; ++k)
+          coef[k] = s[k] * (as[r][0] * cws[k][0] + as[r][1] * cws[k][1] + as[r][2] * cws[k][2]);
         const int g = ord[r];
         const double ig = inv_gain[static_cast<std::size_t>(g)];
-        out[D + g] -= ig * omega[g];
-        out[2 * D + g] -= ig;
-        out[3 * D + g] -= dms[g][0];
-        out[4 * D + g] -= dms[g][1];
-        for (int c = 0; c < r0; ++c) {
-          const double coef = T[r][c];
-          const double* yr = F + c * kP;
-          for (int i = 0; i < kP; ++i) out[i] -= coef * yr[i];
+        const double own[5] = {0.0, ig * omega[g], ig, dms[g][0], dms[g][1]};
+        for (int chunk = 0; chunk < 5; ++chunk) {
+          if (!chunks[chunk]) continue;
+          double acc[D];
+          for (int i = 0; i < D; ++i) acc[i] = 0.0;
+          for (int k = 0; k < end[r]; ++k) {
+            const double ck = coef[k];
+            const double* xr = X + k * kP + chunk * D;
+            for (int i = 0; i < D; ++i) acc[i] += ck * xr[i];
+          }
+          // Less its own term at entry g, subtracted from every entry (x − 0 = x, bit for bit):
+          // a store to acc[g] alone would stall the next vector load of acc (store forwarding).
+          for (int i = 0; i < D; ++i) acc[i] -= i == g ? own[chunk] : 0.0;
+          for (int c = 0; c < r0; ++c) {
+            const double tc = T[r][c];
+            const double* yr = F + c * kP + chunk * D;
+            for (int i = 0; i < D; ++i) acc[i] -= tc * yr[i];
+          }
+          for (int i = 0; i < D; ++i) out[chunk * D + i] = acc[i];
         }
       }
-      if (r1 - r0 == 1) {
-        double* y = F + r0 * kP;
-        const double a00 = inv[b][0][0];
-        for (int i = 0; i < kP; ++i) y[i] = a00 * rhs[0][i];
-      } else {
-        double* y0 = F + r0 * kP;
-        double* y1 = y0 + kP;
-        const double a00 = inv[b][0][0], a01 = inv[b][0][1], a10 = inv[b][1][0], a11 = inv[b][1][1];
-        for (int i = 0; i < kP; ++i) {
-          y0[i] = a00 * rhs[0][i] + a01 * rhs[1][i];
-          y1[i] = a10 * rhs[0][i] + a11 * rhs[1][i];
+      for (int chunk = 0; chunk < 5; ++chunk) {
+        if (!chunks[chunk]) continue;
+        const int o = chunk * D;
+        if (r1 - r0 == 1) {
+          double* y = F + r0 * kP + o;
+          const double a00 = inv[b][0][0];
+          for (int i = 0; i < D; ++i) y[i] = a00 * rhs[0][o + i];
+        } else {
+          double* y0 = F + r0 * kP + o;
+          double* y1 = y0 + kP;
+          const double a00 = inv[b][0][0], a01 = inv[b][0][1], a10 = inv[b][1][0], a11 = inv[b][1][1];
+          for (int i = 0; i < D; ++i) {
+            y0[i] = a00 * rhs[0][o + i] + a01 * rhs[1][o + i];
+            y1[i] = a10 * rhs[0][o + i] + a11 * rhs[1][o + i];
+          }
         }
       }
     }
@@ -903,6 +920,14 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
     }
   }
 
+  const int parameters = dof + 4 * ng;
+  for (std::size_t c = 0; c < request.columns.size(); ++c) {
+    if (request.columns[c] < 0 || request.columns[c] >= parameters) {
+      throw InputError(format("%s: column %zu of dq/dp outside the sensor parameters; expected a column in [0, %d), got %d",
+                              where, c + 1, parameters, request.columns[c]));
+    }
+  }
+
   // The true rates, and the angles by the mount solver: forwards from the zero row, and backwards
   // as a forward integration in reversed, negated time with negated rates (IEEE arithmetic is
   // symmetric under negation, so those are the bits of the same scheme with negative steps).
@@ -948,6 +973,14 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
   //   d(f(x))/dp = ∂f/∂q · dx/dp + ∂f/∂p.
   Sensitivity sens(chain, mounts, p);
   const int P = sens.P;
+  std::vector<char> wanted(static_cast<std::size_t>(P), request.columns.empty() ? 1 : 0);
+  for (const int c : request.columns) wanted[static_cast<std::size_t>(c)] = 1;
+  if (!request.columns.empty() && P == 5 * dof) {  // the groups of D columns of evaluateBlocked
+    for (int chunk = 0; chunk < 5; ++chunk) {
+      sens.chunks[chunk] = false;
+      for (int i = 0; i < dof; ++i) sens.chunks[chunk] = sens.chunks[chunk] || wanted[static_cast<std::size_t>(chunk * dof + i)];
+    }
+  }
   const auto dp = static_cast<std::size_t>(dof) * static_cast<std::size_t>(P);
   std::vector<double> S(dp), F0(dp), P1(dp), F1(dp), P2(dp), F2(dp), S_zero(dp, 0.0), F_zero(dp);
   std::vector<double> f0(static_cast<std::size_t>(dof)), f1(f0), f2(f0), p1(f0), p2(f0), q_prev(f0),
@@ -1041,6 +1074,13 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
         Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
             window_sum[w].data(), dof, P) /
         count);
+  }
+  if (!request.columns.empty()) {  // the columns not asked for
+    for (int c = 0; c < P; ++c) {
+      if (wanted[static_cast<std::size_t>(c)]) continue;
+      for (auto& m : result.window_dq_dp) m.col(c).setConstant(std::numeric_limits<double>::quiet_NaN());
+      for (auto& m : result.row_dq_dp) m.col(c).setConstant(std::numeric_limits<double>::quiet_NaN());
+    }
   }
   return result;
 }

@@ -86,6 +86,12 @@ struct IntegrationRequest {
   std::vector<long> rows;
   /// False: angles only (no sensitivities; as fast as MountSolver::integrate).
   bool sensitivities = true;
+  /// The columns of dq/dp wanted (SensorParameters::pack order); empty: all. Each column is
+  /// computed independently of the others, so those asked for have the bits of a request for
+  /// all; the rest are NaN. With every joint free and as many gyros, block triangular in link
+  /// order (the shipped models), a group of parameters none of whose columns is asked for (zero
+  /// posture, gains, biases, first tilts, second tilts) is not propagated at all.
+  std::vector<int> columns;
 };
 
 /// What `PostureIntegrator::integrate` returns.
