@@ -78,7 +78,7 @@ TEST_CASE("a library without the factory alias") {
 TEST_CASE("an API version mismatch names both versions") {
   PluginRegistry registry;
   CHECK_THROWS_WITH_AS(registry.scan(kCases + "/api"),
-                       (kCases + "/api/libkincal_model_test_api.so: plugin API version mismatch; expected 2, got 999 "
+                       (kCases + "/api/libkincal_model_test_api.so: plugin API version mismatch; expected 3, got 999 "
                                  "(hint: rebuild the plugin against this kincal)")
                            .c_str(),
                        PluginError);
@@ -168,7 +168,7 @@ TEST_CASE("on demand: an unknown name loads every file of its kind and lists the
   PluginRegistry api(PluginRegistry::Loading::kOnDemand);
   api.scan(kCases + "/api");
   CHECK_THROWS_WITH_AS(api.createModel("anything"),
-                       (kCases + "/api/libkincal_model_test_api.so: plugin API version mismatch; expected 2, got 999 "
+                       (kCases + "/api/libkincal_model_test_api.so: plugin API version mismatch; expected 3, got 999 "
                                  "(hint: rebuild the plugin against this kincal)")
                            .c_str(),
                        PluginError);

@@ -79,7 +79,7 @@ rc, out, err = run("plugins", "--json")
 listing = json.loads(out)
 models = sorted(p["name"] for p in listing["plugins"] if p["kind"] == "model")
 check("plugins --json", rc == 0 and models == ["dh11", "dh12", "dh4", "dh6", "dh_table"], out)
-check("plugins --json api", listing["api_version"] == 2, out)
+check("plugins --json api", listing["api_version"] == 3, out)
 rc, out, err = run("plugins", "--plugin-dir", "/nonexistent/dir")
 check("plugins bad dir", rc == 2 and "/nonexistent/dir: plugin folder does not exist" in err, err)
 

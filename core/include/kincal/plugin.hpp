@@ -18,7 +18,7 @@
 namespace kincal {
 
 /// The version of this contract. Bump it whenever a type a plugin sees changes layout or meaning.
-inline constexpr std::uint32_t kPluginApiVersion = 2;
+inline constexpr std::uint32_t kPluginApiVersion = 3;
 
 /// The three kinds of plugin.
 enum class PluginKind { kModel, kSolver, kSensor };
