@@ -64,3 +64,9 @@ add_test(NAME test_output_safety COMMAND ${KINCAL_SYSTEM_PYTHON} ${CMAKE_CURRENT
 kincal_add_test(test_isolated SOURCES test_isolated.cpp)  # work in a child with limits (kincal/isolated.hpp)
 kincal_add_test(test_output_file SOURCES test_output_file.cpp LIBRARIES ${HDF5_C_LIBRARIES})
 target_include_directories(test_output_file SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+
+# A sanitizer build stops a child at the sanitizer's report where libhdf5 misbehaves: the rows of the
+# bad-input suite that differ there read this (tests/cli/bad_input/cases_hdf5_child.py, cases_fuzz.py).
+if(KINCAL_SANITIZE)
+  set_property(TEST test_bad_input APPEND PROPERTY ENVIRONMENT KINCAL_SANITIZED=1)
+endif()

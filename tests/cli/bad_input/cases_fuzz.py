@@ -102,7 +102,11 @@ CASES += [
          ["r.h5: not a readable kincal result (libhdf5 crashed while reading it: SIGBUS)"], files={"r.h5": copy(KNOWN_BUS)}),
     Case("fuzz: inspect libhdf5 H5O__msg_free_real SIGSEGV", ["inspect", "{d}/r.h5"], 2,
          ["r.h5: not a readable kincal result (libhdf5 crashed while reading it: SIGSEGV)"], files={"r.h5": copy(KNOWN_FREE)}),
+    # Under AddressSanitizer (`make asan`: KINCAL_SANITIZED=1) the child stops at ASan's report of
+    # libhdf5's overread, before kincal's reader sees the reference.
     Case("fuzz: inspect libhdf5 H5A__read overflow", ["inspect", "{d}/r.h5"], 2,
+         ["r.h5: not a readable kincal result (libhdf5 ended while reading it with exit status 1 and no answer)",
+          "AddressSanitizer: heap-buffer-overflow"] if os.environ.get("KINCAL_SANITIZED") == "1" else
          ["r.h5: /calibrate/correlation @units: string 1 of 1: its global heap reference names object 8, "
           "which the collection at byte 2048 does not hold (a damaged or forged file?)"], files={"r.h5": copy(KNOWN_READ)}),
 ]

@@ -16,12 +16,19 @@ HEAP_SEGV = "fuzz/regressions/hdf5/heap-object-index-segv.h5"
 HEAP_HANG = "fuzz/regressions/hdf5/heap-free-space-0-hang.h5"
 
 CRASHED = "r.h5: not a readable kincal result (libhdf5 crashed while reading it: SIGSEGV)"
+# A build with AddressSanitizer (`make asan`; tests/CMakeLists.txt sets KINCAL_SANITIZED=1 for this
+# suite there) stops the reading child at ASan's report on the two files below: the child exits 1
+# without an answer, and the parent says so.
+SANITIZED = os.environ.get("KINCAL_SANITIZED") == "1"
+SANITIZER_STOPPED = "r.h5: not a readable kincal result (libhdf5 ended while reading it with exit status 1 and no answer)"
 # Without a sanitizer these two do not crash: libhdf5 reports the allocation it could not make, and
 # kincal's size check refuses the dataset the damaged header declares.
-HUGE_MESSAGE = ["r.h5: /: cannot open the file (HDF5: #0 H5Fopen(): unable to open file; ",
-                "#7 H5C_load_entry(): memory allocation failed for on disk image buffer)"]
-OVERFLOW_MESSAGE = ("r.h5: /input/touches/q: declares 14 x 6 values (108192 bytes), more than the whole file holds "
-                    "(78328 bytes); expected a dataset the file contains (a damaged or forged file?)")
+HUGE_MESSAGE = ([SANITIZER_STOPPED, "AddressSanitizer: requested allocation size 0xffffffffffffffff"] if SANITIZED else
+                ["r.h5: /: cannot open the file (HDF5: #0 H5Fopen(): unable to open file; ",
+                 "#7 H5C_load_entry(): memory allocation failed for on disk image buffer)"])
+OVERFLOW_MESSAGE = ([SANITIZER_STOPPED, "AddressSanitizer: heap-buffer-overflow"] if SANITIZED else
+                    ["r.h5: /input/touches/q: declares 14 x 6 values (108192 bytes), more than the whole file holds "
+                     "(78328 bytes); expected a dataset the file contains (a damaged or forged file?)"])
 HEAP_SEGV_MESSAGE = ("r.h5: /input/joint_names: string 6 of 6: its global heap reference names object 4294967231, "
                      "which the collection at byte 2048 does not hold (a damaged or forged file?)")
 HEAP_HANG_MESSAGE = ("r.h5: / @config: string 1 of 1: its global heap collection at byte 2048 declares free space "
@@ -69,6 +76,8 @@ CASES += [
          files={"r.h5": copy(SEGV), "c.json": replay_config}),
     Case("hdf5 child: file_replay on a file whose header asks for 2^64 - 1 bytes",
          ["run", "{d}/c.json", "-o", "{d}/out.h5"], 2,
+         ["r.h5: not a readable HDF5 recording (libhdf5 ended while reading it with exit status 1 and no answer)",
+          "AddressSanitizer: requested allocation size 0xffffffffffffffff"] if SANITIZED else
          ["r.h5: cannot open: #0 H5Fopen(): unable to open file; ",
           "#7 H5C_load_entry(): memory allocation failed for on disk image buffer"],
          files={"r.h5": copy(HUGE), "c.json": replay_config}),
