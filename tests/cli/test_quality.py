@@ -276,6 +276,20 @@ cm = m["calibrate"][0, 0]
 check([str(x[0]) for x in cm["names"][:, 0]] == cal_names and np.array_equal(cm["values"][:, 0], cal_values), "mat names/values")
 check(np.array_equal(m["touches"][0, 0]["q"], tq), "mat touches q (touches × joints)")
 check(str(m["status"][0]) == status_demo, "mat status")
+# A result whose reasons hold "ρ" (two UTF-8 bytes, tests/golden/s02.h5): each char array of the .mat
+# is 1 x its characters, not its bytes (matio reads that many characters; numpy's strings would hide
+# the bytes read past the end, so the sizes are checked).
+golden_mat, golden_json = os.path.join(TMP, "s02.mat"), os.path.join(TMP, "s02.json")
+rc1, _, se1 = run("export", "tests/golden/s02.h5", "--format", "mat", "-o", golden_mat)
+rc2, _, se2 = run("export", "tests/golden/s02.h5", "--format", "json", "-o", golden_json)
+check(rc1 == 0 and rc2 == 0, f"export s02: {rc1} {se1} {rc2} {se2}")
+with open(golden_json) as f:
+    golden_reasons = json.load(f)["reasons"]
+cells = scipy.io.loadmat(golden_mat, chars_as_strings=False)["status_reasons"][:, 0]
+check(any("ρ" in r for r in golden_reasons) and
+      [c.shape for c in cells] == [(1, len(r)) for r in golden_reasons] and
+      ["".join(c[0]) for c in cells] == golden_reasons,
+      f"mat status_reasons sizes: {[c.shape for c in cells]}, characters {[len(r) for r in golden_reasons]}")
 
 # Octave 7 (Debian's) loads it with the same numbers, matrices the right way round
 script = ("s = load('%s'); printf('%%d %%d\\n', size(s.trajectory.club_head)); printf('%%.17g\\n', s.trajectory.club_head(2, :)); "

@@ -306,9 +306,12 @@ MatVar matDouble(const char* name, const Eigen::MatrixXd& m) {
 }
 
 MatVar matString(const char* name, const std::string& s) {
-  std::size_t dims[2] = {1, s.size()};
+  // MAT 5 char arrays of UTF-8 bytes. A char array is 1 x (its characters): matio reads that many
+  // UTF-8 characters from the bytes, so a status reason's "ρ" (two bytes) must count once.
+  std::size_t characters = 0;
+  for (const unsigned char c : s) characters += (c & 0xC0u) != 0x80u ? 1 : 0;
+  std::size_t dims[2] = {1, characters};
   std::string copy = s;
-  // MAT 5 char arrays of UTF-8 bytes; plain ASCII everywhere kincal writes names.
   return MatVar(matio().VarCreate(name, MAT_C_CHAR, MAT_T_UTF8, 2, dims, copy.data(), 0));
 }
 
