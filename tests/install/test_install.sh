@@ -9,8 +9,16 @@ build=$2
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cmake --install "$build" --prefix "$work/prefix" >/dev/null
+# Plugins must be built as the kincal that loads them: against a sanitizer build (make asan) Eigen
+# allocates differently (no aligned malloc under ASan), so a plugin without ASan frees a matrix of
+# libkincal's wrongly. The examples get the build's sanitizer flags then.
+sanitize=()
+if grep -q '^KINCAL_SANITIZE:BOOL=ON$' "$build/CMakeCache.txt"; then
+  sanitize=(-DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined"
+            -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" -DCMAKE_MODULE_LINKER_FLAGS="-fsanitize=address,undefined")
+fi
 cmake -S "$src/examples/elbow_model" -B "$work/example" -DCMAKE_PREFIX_PATH="$work/prefix" \
-  -DCMAKE_BUILD_TYPE=Release >/dev/null
+  -DCMAKE_BUILD_TYPE=Release "${sanitize[@]}" >/dev/null
 cmake --build "$work/example" >/dev/null
 kincal="$work/prefix/bin/kincal"
 listing=$(KINCAL_PLUGIN_PATH="$work/example" "$kincal" plugins --json)
@@ -54,7 +62,7 @@ grep -Eq "upper_arm +(329\.9|330\.0)[0-9]* ±" <<<"$out" && grep -Eq "forearm +(
 # touch file's touches (made with the dh6 defaults) identified by the example Gauss-Newton solver.
 for example in gauss_newton_solver touch_file_sensor; do
   cmake -S "$src/examples/$example" -B "$work/$example" -DCMAKE_PREFIX_PATH="$work/prefix" \
-    -DCMAKE_BUILD_TYPE=Release >/dev/null
+    -DCMAKE_BUILD_TYPE=Release "${sanitize[@]}" >/dev/null
   cmake --build "$work/$example" >/dev/null
 done
 path="$work/gauss_newton_solver:$work/touch_file_sensor"
