@@ -47,6 +47,15 @@ test-slurm: build
 asan: deps
 	@cmake --preset asan >/dev/null && cmake --build --preset asan -j$(JOBS) && ctest --preset asan -j$(JOBS)
 
+# CI's share of make asan (the whole suite does not fit in CI's time): the core library, the HDF5
+# module and the unit tests of the readers and writers (the .lvm/CSV reader and its parts, the
+# safe output file, the result tree, the bounded input reads) under ASan + UBSan + LSan.
+ASAN_CI_TESTS ?= test_lvm test_lvm_parts test_output_file test_results test_inputs
+.PHONY: asan-ci
+asan-ci: deps
+	@cmake --preset asan >/dev/null && cmake --build --preset asan -j$(JOBS) --target kincal_hdf5 $(ASAN_CI_TESTS) && \
+	  ctest --preset asan -j$(JOBS) -R "^($$(echo $(ASAN_CI_TESTS) | tr ' ' '|'))$$"
+
 # The libFuzzer harnesses (clang-14, ASan + UBSan): built, then each run FUZZ_SECONDS in turn.
 fuzz:
 	@./scripts/install-deps.sh fuzz
