@@ -383,7 +383,7 @@ TEST_CASE("each direction's sensitivities stop at its farthest window or row, wi
   CHECK(a.q == b.q);
   for (std::size_t w = 0; w < bounded.windows.size(); ++w) CHECK(a.window_dq_dp[w] == b.window_dq_dp[w]);
   for (std::size_t r = 0; r < bounded.rows.size(); ++r) CHECK(a.row_dq_dp[r] == b.row_dq_dp[r]);
-  // The zero row alone: no step either way, and dq/dp there is [I 0] (dq/dq0 = I).
+  // The zero row alone asked for: dq/dp there is [I 0] (dq/dq0 = I).
   IntegrationRequest zero_only;
   zero_only.rows = {400};
   Eigen::MatrixXd unit = Eigen::MatrixXd::Zero(6, integrator.parameterCount());

@@ -129,6 +129,10 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
   // swing was read from the gyro stream.
   std::vector<Eigen::MatrixXd> dq_dp;  // per window row: dof × P
   std::vector<std::string> pack_names;
+  auto packIndex = [&](const std::string& name) {
+    const auto it = std::find(pack_names.begin(), pack_names.end(), name);
+    return it == pack_names.end() ? -1 : static_cast<int>(it - pack_names.begin());
+  };
   const bool sensors = gyro && first_sample >= 0 && first_sample + trajectory.q.rows() <= gyro->t_s.size();
   if (sensors) {
     const Chain home(model);  // the integrator reads rotations only; it keeps a reference to it
@@ -141,17 +145,12 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
     // The columns used below: the estimate's sensor parameters and every gyro's bias (the angle
     // noise goes through those).
     for (const std::string& name : estimate.names) {
-      const auto it = std::find(pack_names.begin(), pack_names.end(), name);
-      if (it != pack_names.end()) request.columns.push_back(static_cast<int>(it - pack_names.begin()));
+      if (packIndex(name) >= 0) request.columns.push_back(packIndex(name));
     }
     for (int g = 0; g < ng; ++g) request.columns.push_back(dof + ng + g);
     const IntegrationResult res = integrator.integrate(*gyro, SensorParameters::unpack(p, dof, ng), request);
     dq_dp = res.row_dq_dp;
   }
-  auto packIndex = [&](const std::string& name) {
-    const auto it = std::find(pack_names.begin(), pack_names.end(), name);
-    return it == pack_names.end() ? -1 : static_cast<int>(it - pack_names.begin());
-  };
   // A sensor-parameter column of the window's angles.
   auto angleColumn = [&](int p) {
     Eigen::MatrixXd dq(rows, dof);

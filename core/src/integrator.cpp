@@ -448,8 +448,8 @@ struct Sensitivity {
     tiltTerms<D>(rot, wp, dms);
     // Row by row in link order: the right-hand side W_r = Σ_k gp(r, k) X_k − ∂ω_true,r/∂p, less
     // the earlier groups' solution, then the group's 1×1 or 2×2 solve. The P columns in 5 groups
-    // of D (zero posture, gains, biases, first and second tilts), those of `chunks` only, each
-    // summed in registers; every entry in the same order as when all P are computed row by row.
+    // of D (zero posture, gains, biases, first and second tilts), those of `chunks` only; every
+    // entry summed in the same order as when all P are computed row by row.
     for (int b = 0; b < groups; ++b) {
       const int r0 = begin[b], r1 = begin[b + 1];
       double rhs[2][kP];
@@ -470,9 +470,7 @@ struct Sensitivity {
             const double* xr = X + k * kP + chunk * D;
             for (int i = 0; i < D; ++i) acc[i] += ck * xr[i];
           }
-          // Less its own term at entry g, subtracted from every entry (x − 0 = x, bit for bit):
-          // a store to acc[g] alone would stall the next vector load of acc (store forwarding).
-          for (int i = 0; i < D; ++i) acc[i] -= i == g ? own[chunk] : 0.0;
+          acc[g] -= own[chunk];  // the zero posture's own term is 0 (x − 0 = x, bit for bit)
           for (int c = 0; c < r0; ++c) {
             const double tc = T[r][c];
             const double* yr = F + c * kP + chunk * D;
