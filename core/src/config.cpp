@@ -328,7 +328,7 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
     if (r.object(sj, sp,
                  {"zero_posture", "gyro_scales", "gyro_biases", "gyro_tilts", "scale_prior_sigma",
                   "zero_prior_sigma_rad", "bias_prior_sigma", "tilt_prior_sigma_rad", "zero_returns",
-                  "zero_return_sigma_rad", "rate_noise", "max_iterations", "tolerance", "observability_threshold"})) {
+                  "zero_return_sigma_rad", "rate_noise", "max_iterations", "tolerance", "tolerance_sigma", "observability_threshold"})) {
       SensorCalibration& c = o.sensor;
       c.enabled = true;
       c.zero_posture = r.integers(sj, sp, "zero_posture");
@@ -344,6 +344,7 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
       c.rate_noise = r.boolean(sj, sp, "rate_noise", c.rate_noise);
       c.max_iterations = static_cast<int>(r.integer(sj, sp, "max_iterations", c.max_iterations, 1, kMaxCount));
       c.tolerance = r.number(sj, sp, "tolerance", c.tolerance);
+      c.tolerance_sigma = r.number(sj, sp, "tolerance_sigma", c.tolerance_sigma);
       c.observability_threshold = r.number(sj, sp, "observability_threshold", c.observability_threshold);
       auto nonNegative = [&](double v, const char* key) {
         if (v < 0) r.fail(sp + "/" + key, format("expected a number >= 0, got %g", v));
@@ -353,6 +354,7 @@ CalibrateOptions readCalibrate(Reader& r, const json& j) {
       nonNegative(c.bias_prior_sigma, "bias_prior_sigma");
       nonNegative(c.tilt_prior_sigma_rad, "tilt_prior_sigma_rad");
       nonNegative(c.observability_threshold, "observability_threshold");
+      nonNegative(c.tolerance_sigma, "tolerance_sigma");
       if (!(c.zero_return_sigma_rad > 0)) r.fail(sp + "/zero_return_sigma_rad", format("expected a number > 0, got %g", c.zero_return_sigma_rad));
       if (!(c.tolerance > 0)) r.fail(sp + "/tolerance", format("expected a number > 0, got %g", c.tolerance));
     }

@@ -62,7 +62,7 @@ ojson calibrateJson(const CalibrateOptions& o) {
                    {"tilt_prior_sigma_rad", c.tilt_prior_sigma_rad}, {"zero_returns", c.zero_returns},
                    {"zero_return_sigma_rad", c.zero_return_sigma_rad}, {"rate_noise", c.rate_noise},
                    {"max_iterations", c.max_iterations},
-                   {"tolerance", c.tolerance}, {"observability_threshold", c.observability_threshold}};
+                   {"tolerance", c.tolerance}, {"tolerance_sigma", c.tolerance_sigma}, {"observability_threshold", c.observability_threshold}};
   }
   return j;
 }

@@ -747,10 +747,18 @@ Estimate calibrateSensors(const ModelDescription& model, Chain chain, std::vecto
     for (const auto& [name, value] : e.lengths_mm) chain.setParameter(name, value);
     if (e.joint_offsets_rad.size() == dof) chain.setJointOffsets(e.joint_offsets_rad);
     if (e.joint_scales.size() == dof) chain.setJointScales(e.joint_scales);
-    const double change = (next - s).cwiseAbs().maxCoeff();
+    // Settled: every free parameter moved by at most `tolerance`, or by at most `tolerance_sigma`
+    // of its σ in this pass's estimate.
+    bool still = true;
+    for (std::size_t j = 0; j < free.size(); ++j) {
+      const double moved = std::abs(next[free[j]] - s[free[j]]);
+      const Eigen::Index at = problem.sensorOffset() + static_cast<Eigen::Index>(j);
+      const double sigma = at < e.sigma.size() ? e.sigma[at] : std::numeric_limits<double>::quiet_NaN();
+      still = still && (moved <= c.tolerance || (std::isfinite(sigma) && moved <= c.tolerance_sigma * sigma));
+    }
     s = next;
     if (!e.report.converged) break;
-    if (change <= c.tolerance) {
+    if (still) {
       settled = true;
       break;
     }

@@ -116,6 +116,38 @@ if out:
           f"{tr['truth_impact_speed_mps']}")
     check("sensors self-calibrated" in so, f"summary: {so}")
 
+# When the passes stop, on the demo (s02: MEMS gyros with gain, tilt and zero-posture errors, touch
+# noise): at the default `tolerance_sigma` (every sensor parameter moved by at most 1e-3 of its
+# sigma in the last pass) the calibration needs fewer re-integrations than to its fixed point at
+# 1e-9 (`tolerance_sigma: 0`), and every value is within 1e-4 of its sigma of that fixed point (the
+# passes converge linearly, each change a small fraction of the one before).
+with open("configs/demo.json") as f:
+    demo = json.load(f)
+demo.pop("output")
+apart_from = {}
+for name, fraction in (("demo_default", None), ("demo_fixed_point", 0)):
+    cfg = json.loads(json.dumps(demo))
+    if fraction is not None:
+        cfg["calibrate"]["sensor"]["tolerance_sigma"] = fraction
+    path, h5 = os.path.join(TMP, name + ".json"), os.path.join(TMP, name + ".h5")
+    with open(path, "w") as f:
+        json.dump(cfg, f)
+    rc, so, se = run("run", path, "-o", h5)
+    check(rc == 0, f"{name}: rc {rc}: {se}")
+    if rc == 0:
+        with h5py.File(h5, "r") as f:
+            apart_from[name] = (int(f["calibrate"].attrs["passes"]), [text(n) for n in f["calibrate/names"][()]],
+                                f["calibrate/values"][()], f["calibrate/sigma"][()])
+if len(apart_from) == 2:
+    passes, names, values, _ = apart_from["demo_default"]
+    passes_exact, _, values_exact, sigma_exact = apart_from["demo_fixed_point"]
+    apart = np.abs(values - values_exact) / sigma_exact
+    worst = int(np.argmax(apart))
+    print(f"demo: {passes} passes at tolerance_sigma 1e-3, {passes_exact} to the fixed point; largest distance "
+          f"from it {apart[worst]:.1e} sigma ({names[worst]})")
+    check(passes < passes_exact, f"passes {passes} at tolerance_sigma 1e-3; expected fewer than {passes_exact}")
+    check(apart[worst] <= 1e-4, f"{names[worst]}: {apart[worst]} sigma from the fixed point; expected <= 1e-4")
+
 # Each touch's own rate noise in its angle sigma (calibrate.sensor.rate_noise): with white rate
 # noise and a tiny angle floor, leaving it out makes the sigma too small (chi2 far above its
 # degrees of freedom, errors of many sigma); with it the chi2 and the errors fit the sigma.

@@ -145,6 +145,12 @@ struct SensorCalibration {
   int max_iterations = 30;
   /// The change of every sensor parameter that counts as converged.
   double tolerance = 1e-9;
+  /// Also converged: every sensor parameter changed by at most this fraction of its own σ in the
+  /// last re-integration (0: only `tolerance`). The passes converge linearly (each change about
+  /// 1/50 of the one before on the sample sessions), so the estimate is then within about
+  /// `tolerance_sigma`/50 σ of the fixed point; a pass more would not move any figure in its
+  /// printed digits.
+  double tolerance_sigma = 1e-3;
   /// Parameters whose whitened Jacobian column is below this fraction of the largest are not
   /// observed by the protocol and are left at their nominal value (named in the report).
   double observability_threshold = 1e-6;

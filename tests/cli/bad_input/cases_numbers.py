@@ -158,6 +158,9 @@ CASES = [
     Case("config: noise position_sigma_mm -1", RUN, 2,
          "/calibrate/noise/position_sigma_mm: expected a finite number in 0..10000 mm, got -1",
          files=with_config(lambda c: c["calibrate"]["noise"].update(position_sigma_mm=-1))),
+    Case("config: calibrate sensor tolerance_sigma -0.5", RUN, 2,
+         "/calibrate/sensor/tolerance_sigma: expected a number >= 0, got -0.5",
+         files=with_config(lambda c: c["calibrate"]["sensor"].update(tolerance_sigma=-0.5))),
     Case("recording: ADC count 1e308", RUN, 2,
          "recording.lvm: channel \"ai0\", data row 1 (t = 0 s): count 1e+308 outside the ADC's range; "
          "expected 0..65535 (16 bits)", files=with_recording(first_data_count)),
