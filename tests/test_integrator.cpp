@@ -98,7 +98,8 @@ TEST_CASE(
     PostureIntegrator integrator(chain, model.gyros, "test");
     MountSolver solver(chain, model.gyros, "test");
     Eigen::VectorXd rc;
-    const Eigen::MatrixXd q = solver.integrate(stream.t_s, stream.omega, p.zero_posture_rad, &rc);
+    const std::vector<unsigned char> quiet = quietSteps(stream.t_s, stream.omega, kQuietStepRad);
+    const Eigen::MatrixXd q = solver.integrate(stream.t_s, stream.omega, p.zero_posture_rad, &rc, quiet);
     for (const bool sensitivities : {false, true}) {
       IntegrationRequest request;
       request.sensitivities = sensitivities;
@@ -278,6 +279,49 @@ TEST_CASE("sensitivities agree with central differences of the integration") {
     CHECK(away < 1e-7);
     CHECK(at_zero_tilt < 1e-7);
   }
+}
+
+namespace {
+
+/// Still, then every joint moving (a raised cosine of amplitude A_k over [t0, t0 + T]), then
+/// still: steps both quiet and not (kQuietStepRad).
+struct HoldMoveHold {
+  Eigen::VectorXd A;
+  double t0, T;
+  double s(double t) const { return std::clamp((t - t0) / T, 0.0, 1.0); }
+  Eigen::VectorXd q(double t) const { return A * 0.5 * (1.0 - std::cos(3.141592653589793 * s(t))); }
+  Eigen::VectorXd dq(double t) const {
+    const double u = s(t);
+    return u <= 0.0 || u >= 1.0 ? Eigen::VectorXd::Zero(A.size())
+                                : Eigen::VectorXd(A * 0.5 * 3.141592653589793 / T * std::sin(3.141592653589793 * u));
+  }
+};
+
+}  // namespace
+
+TEST_CASE("sensitivities across quiet and moving steps agree with central differences, both ways from the zero row") {
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  const SensorParameters p = tiltedParameters(model, 6, 0.02);
+  HoldMoveHold m{Eigen::VectorXd::LinSpaced(6, 0.5, 0.8), 0.1, 0.3};
+  const GyroStream stream = simulate(chain, model.gyros, m, p, 0.6, 200);
+  const std::vector<unsigned char> quiet = quietSteps(stream.t_s, stream.omega, kQuietStepRad);
+  const long quiet_count = std::count(quiet.begin(), quiet.end(), 1);
+  MESSAGE("quiet steps: " << quiet_count << " of " << quiet.size() - 1);
+  CHECK(quiet_count > 100);
+  CHECK(static_cast<long>(quiet.size()) - 1 - quiet_count > 100);
+  PostureIntegrator integrator(chain, model.gyros, "test");
+  IntegrationRequest request;
+  request.windows = {{10, 60}, {250, 300}, {500, 601}};
+  request.rows = {0, 150, 350, 600};
+  SensorParameters off = p;
+  off.gyro_scale *= -1.0;
+  off.gyro_bias.setConstant(0.01);
+  const double at_truth = sensitivityError(integrator, stream, p, request, 6, 6);
+  const double away = sensitivityError(integrator, stream, off, request, 6, 6);
+  MESSAGE("max relative |dq/dp - central difference| " << at_truth << " at the truth, " << away << " away");
+  CHECK(at_truth < 1e-7);
+  CHECK(away < 1e-7);
 }
 
 TEST_CASE(

@@ -208,8 +208,9 @@ struct ReferenceSolver {
     return dq;
   }
 
+  /// `quiet` (when given): the steps that stop after the first correction.
   Eigen::MatrixXd integrate(const Eigen::VectorXd& t, const Eigen::MatrixXd& omega, const Eigen::VectorXd& q0,
-                            Eigen::VectorXd& rc) {
+                            Eigen::VectorXd& rc, const std::vector<unsigned char>* quiet = nullptr) {
     const Eigen::Index n = t.size();
     Eigen::MatrixXd q(n, chain.dof());
     rc.resize(n);
@@ -220,8 +221,10 @@ struct ReferenceSolver {
       const double dt = t[i] - t[i - 1];
       pred = qi + dt * rate_prev;
       rate_pred = solve(pred, omega.row(i).transpose());
-      pred = qi + 0.5 * dt * (rate_prev + rate_pred);
-      rate_pred = solve(pred, omega.row(i).transpose());
+      if (!quiet || !(*quiet)[static_cast<std::size_t>(i)]) {
+        pred = qi + 0.5 * dt * (rate_prev + rate_pred);
+        rate_pred = solve(pred, omega.row(i).transpose());
+      }
       qi += 0.5 * dt * (rate_prev + rate_pred);
       rate_prev = solve(qi, omega.row(i).transpose());
       rc[i] = rcond;
@@ -288,6 +291,51 @@ TEST_CASE("integrate agrees with the per-sample QR solve: angles to rounding, th
     CHECK(a.shortcut == 3 * 1500 + 1);
     CHECK(a.qr == 0);
   }
+}
+
+TEST_CASE("quiet steps stop after the first correction: the reference's angles, one solve fewer each") {
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  const Eigen::VectorXd q0 = Eigen::Map<const Eigen::VectorXd>(model.start_posture.data(), 6);
+  Eigen::VectorXd t, rc, rc_ref, rc_none;
+  Eigen::MatrixXd omega;
+  simulateRates(chain, model.gyros, motion(6, 0.3), q0, 1.5, t, omega);
+  std::vector<unsigned char> quiet(static_cast<std::size_t>(t.size()), 0);
+  long quiet_count = 0;
+  for (std::size_t i = 1; i < quiet.size(); ++i) {
+    quiet[i] = i % 3 != 0;
+    quiet_count += quiet[i];
+  }
+  MountSolver solver(chain, model.gyros, "solve");
+  const Eigen::MatrixXd q = solver.integrate(t, omega, q0, &rc, quiet);
+  CHECK(solver.shortcutSolves() == 3 * 1500 + 1 - quiet_count);
+  ReferenceSolver reference{chain, model.gyros, "solve"};
+  const Eigen::MatrixXd q_ref = reference.integrate(t, omega, q0, rc_ref, &quiet);
+  CHECK((q - q_ref).cwiseAbs().maxCoeff() < 1e-12);
+  CHECK(((rc - rc_ref).array().abs() / rc_ref.array()).maxCoeff() < 1e-8);
+  // No step quiet: the bits of the plain integrate; and the two schemes differ on this motion.
+  const Eigen::MatrixXd q_plain = solver.integrate(t, omega, q0, &rc_none);
+  CHECK(solver.integrate(t, omega, q0, &rc_none, std::vector<unsigned char>(quiet.size(), 0)) == q_plain);
+  CHECK((q - q_plain).cwiseAbs().maxCoeff() > 1e-12);
+  CHECK_THROWS_WITH_AS(solver.integrate(t, omega, q0, nullptr, std::vector<unsigned char>(3, 0)),
+                       "solve: integrate: 3 quiet-step flags for 1501 samples; expected one per sample", InputError);
+}
+
+TEST_CASE("quietSteps: a step is quiet when dt times the largest gyro rate at either end is within the angle") {
+  Eigen::VectorXd t(6);
+  t << 0.0, 0.001, 0.002, 0.003, 0.004, 0.014;
+  Eigen::MatrixXd omega(6, 2);
+  omega << 0.0, 0.0,     //
+      0.5, -1.0,         // step 1: 1e-3 * 1.0 = 1e-3, quiet at 1e-3
+      0.2, 1.2,          // step 2: 1.2e-3, not quiet
+      0.1, -0.3,         // step 3: 1e-3 * max(1.2, 0.3), not quiet
+      0.05, 0.08,        // step 4: 1e-3 * 0.3 = 3e-4, quiet
+      0.05, 0.09;        // step 5: dt 0.01 * 0.09 = 9e-4, quiet
+  const std::vector<unsigned char> quiet = quietSteps(t, omega, 1e-3);
+  CHECK(quiet == std::vector<unsigned char>{0, 1, 0, 0, 1, 1});
+  CHECK(quietSteps(t, omega, 9.9e-4) == std::vector<unsigned char>{0, 0, 0, 0, 1, 1});
+  CHECK_THROWS_WITH_AS(quietSteps(t, omega.topRows(2), 1e-3), "quietSteps: sizes; expected omega with 6 rows, got 2",
+                       InputError);
 }
 
 TEST_CASE("near a singular posture the solves fall back to the QR, with the same result and estimate") {

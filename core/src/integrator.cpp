@@ -938,17 +938,24 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
   IntegrationResult result;
   result.q.resize(n, dof);
   result.rcond.resize(n);
+  // The steps where the gyros hardly turn take one correction instead of two (quietSteps). Judged
+  // on the stream's rates, not the corrected ones, so the same steps at every sensor parameter:
+  // dq/dp below stays the derivative of one scheme.
+  const Eigen::VectorXd t_back = -stream.t_s.head(z + 1).reverse();
+  const std::vector<unsigned char> quiet_forward =
+      quietSteps(stream.t_s.tail(n - z), stream.omega.bottomRows(n - z), kQuietStepRad);
+  const std::vector<unsigned char> quiet_backward =
+      quietSteps(t_back, stream.omega.topRows(z + 1).colwise().reverse(), kQuietStepRad);
   {
     // The mounts with their misaligned axes (the nominal ones, bit for bit, at zero tilt).
     MountSolver solver(chain, tiltedMounts(mounts, p.gyro_tilt), impl_->where);
     Eigen::VectorXd rc;
     result.q.bottomRows(n - z) = solver.integrate(
-        stream.t_s.tail(n - z), omega_true.bottomRows(n - z), p.zero_posture_rad, &rc);
+        stream.t_s.tail(n - z), omega_true.bottomRows(n - z), p.zero_posture_rad, &rc, quiet_forward);
     result.rcond.tail(n - z) = rc;
     if (z > 0) {
-      const Eigen::VectorXd t_back = -stream.t_s.head(z + 1).reverse();
       const Eigen::MatrixXd omega_back = -omega_true.topRows(z + 1).colwise().reverse();
-      const Eigen::MatrixXd q_back = solver.integrate(t_back, omega_back, p.zero_posture_rad, &rc);
+      const Eigen::MatrixXd q_back = solver.integrate(t_back, omega_back, p.zero_posture_rad, &rc, quiet_backward);
       result.q.topRows(z) = q_back.bottomRows(z).colwise().reverse();
       result.rcond.head(z) = rc.tail(z).reverse();
     }
@@ -967,8 +974,8 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
 
   // dq/dp of the discrete scheme, step by step along the rows the angles went through: per step
   //   p1 = q + dt f0,  p2 = q + h (f0 + f1),  q' = q + h (f0 + f2),  h = dt/2,
-  // with f1 = f(p1), f2 = f(p2), f0' = f(q'), and the same for their derivatives:
-  //   d(f(x))/dp = ∂f/∂q · dx/dp + ∂f/∂p.
+  // (a quiet step: q' = p2) with f1 = f(p1), f2 = f(p2), f0' = f(q'), and the same for their
+  // derivatives:  d(f(x))/dp = ∂f/∂q · dx/dp + ∂f/∂p.
   Sensitivity sens(chain, mounts, p);
   const int P = sens.P;
   std::vector<char> wanted(static_cast<std::size_t>(P), request.columns.empty() ? 1 : 0);
@@ -1054,13 +1061,19 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
       }
       for (std::size_t k = 0; k < dp; ++k) P1[k] = S[k] + dt * F0[k];
       sens.evaluate(p1.data(), om.data(), P1.data(), f1.data(), F1.data());
-      for (int k = 0; k < dof; ++k) {
-        const auto kk = static_cast<std::size_t>(k);
-        p2[kk] = q_prev[kk] + h * (f0[kk] + f1[kk]);
+      const bool quiet = direction > 0 ? quiet_forward[static_cast<std::size_t>(i - z)]
+                                       : quiet_backward[static_cast<std::size_t>(z - i)];
+      if (quiet) {
+        for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F1[k]);
+      } else {
+        for (int k = 0; k < dof; ++k) {
+          const auto kk = static_cast<std::size_t>(k);
+          p2[kk] = q_prev[kk] + h * (f0[kk] + f1[kk]);
+        }
+        for (std::size_t k = 0; k < dp; ++k) P2[k] = S[k] + h * (F0[k] + F1[k]);
+        sens.evaluate(p2.data(), om.data(), P2.data(), f2.data(), F2.data());
+        for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F2[k]);
       }
-      for (std::size_t k = 0; k < dp; ++k) P2[k] = S[k] + h * (F0[k] + F1[k]);
-      sens.evaluate(p2.data(), om.data(), P2.data(), f2.data(), F2.data());
-      for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F2[k]);
       record(i);
       if (i + direction != end)
         sens.evaluate(q_row.data(), om.data(), S.data(), f0.data(), F0.data());

@@ -36,7 +36,7 @@ for fragment in [
     "\n  zero_waist_rotation          rad    0.04321   0.04301 ± 0.00348",
     "\n  shoulder_height              mm     1374.14     1380.53 ± 13.31     1380.53 ± 13.31     1380.53 ± 13.31\n",
     # identify's own counters: linear_qr one step, not identify + calibrate summed
-    "\n  iterations                                                    2                1341                   1\n",
+    "\n  iterations                                                    2                 993                   1\n",
     "\ntrajectory                                                                                        not run\n",
     "\n[a] linear_qr, calibrate: not applicable: calibrate: linear_qr solves only linear problems; this one is "
     "nonlinear (joint\n    offsets, scale factors, errors-in-variables or a robust loss) (hint: use ceres_lm or "

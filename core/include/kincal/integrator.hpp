@@ -107,6 +107,12 @@ struct IntegrationResult {
   // SensorParameters::pack order.
 };
 
+/// The steps where the stream's gyros turn by at most this angle (dt · max |ω| at either end;
+/// quietSteps in kincal/mount_model.hpp) take one correction instead of two. On a 1 kHz stream that
+/// is every step below 1 rad/s: the holds and slow moves (90 % of the demo's), never a swing; on a
+/// 100 Hz stream below 0.1 rad/s. Measured on the virtual subject: the same error figures.
+inline constexpr double kQuietStepRad = 1e-3;
+
 /// Integrates a GyroStream through the mount model of a chain. The chain's joint offsets and
 /// scales are used as set (its lengths do not matter: the mount model is rotations only).
 /// The integrator keeps a reference to `chain` (which must outlive it) and reads its offsets,

@@ -53,6 +53,14 @@ Eigen::VectorXd jointRatesFromGyros(const Chain& chain, const ChainData& data,
 /// near-singular postures, more gyros than free joints, other mounts, and `solve` — takes the
 /// column-pivoted Householder QR (Eigen's ColPivHouseholderQR, its storage sized once), with its
 /// rank check and message.
+/// The steps of a stream where the gyros hardly turn: `quiet[i]` is 1 when the step from sample
+/// i − 1 to i turns no gyro by more than `angle_rad` at either end (dt · max(|ω_{i−1}|, |ω_i|) over
+/// the gyros; `omega` N × gyros, rad/s, `t_s` N, s). There the second correction of
+/// MountSolver::integrate changes the posture by a second-order amount of that angle (about
+/// (dt·|ω|)² · |Δω|/|ω| per step), far below the gyros' noise. quiet[0] = 0.
+std::vector<unsigned char> quietSteps(const Eigen::Ref<const Eigen::VectorXd>& t_s,
+                                      const Eigen::Ref<const Eigen::MatrixXd>& omega, double angle_rad);
+
 class MountSolver {
  public:
   /// Checks that the mounts fit the chain (throws InputError naming `where`).
@@ -65,12 +73,18 @@ class MountSolver {
   /// Gyro rates (rad/s) for joint rates dq at posture q (the forward model).
   const Eigen::VectorXd& forward(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& dq);
   /// Integrates gyro rates into joint angles: `omega` is N × mounts (rad/s) sampled at `t_s` (N,
-  /// increasing); q(t_0) = q0 (size dof). Trapezoidal rule with one predictor and one corrector
-  /// step per sample, so M is evaluated at the posture the rates belong to. Returns N × dof (rad).
+  /// increasing); q(t_0) = q0 (size dof). Trapezoidal rule per sample: an Euler predictor, the
+  /// trapezoid at its rates, and the trapezoid again at the rates of that posture (two
+  /// corrections), so M is evaluated at the posture the rates belong to. Returns N × dof (rad).
   /// When `rcond` is given it receives, per sample, the reciprocal condition estimate of M at the
   /// sample's posture (see lastRcond): near 0 the gyros hardly see some joint-rate combination.
   Eigen::MatrixXd integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Eigen::Ref<const Eigen::MatrixXd>& omega,
                             const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond = nullptr);
+  /// The same, except that a step i − 1 → i with `quiet[i]` nonzero (N flags; see quietSteps)
+  /// stops after the first correction (Heun's method): two solves per sample instead of three.
+  Eigen::MatrixXd integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Eigen::Ref<const Eigen::MatrixXd>& omega,
+                            const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond,
+                            const std::vector<unsigned char>& quiet);
   /// Reciprocal condition estimate of M at the last solve: min |R_kk| / max |R_kk| of its
   /// column-pivoted QR over the free joints (1 = well conditioned; 0 = singular).
   double lastRcond() const { return rcond_; }

@@ -116,15 +116,43 @@ const Eigen::VectorXd& MountSolver::forward(const Eigen::Ref<const Eigen::Vector
   return omega_;
 }
 
+std::vector<unsigned char> quietSteps(const Eigen::Ref<const Eigen::VectorXd>& t_s,
+                                      const Eigen::Ref<const Eigen::MatrixXd>& omega, double angle_rad) {
+  const Eigen::Index n = t_s.size();
+  std::vector<unsigned char> quiet(static_cast<std::size_t>(n), 0);
+  if (omega.rows() != n) {
+    throw InputError(format("quietSteps: sizes; expected omega with %ld rows, got %ld", static_cast<long>(n),
+                            static_cast<long>(omega.rows())));
+  }
+  double previous = n > 0 ? omega.row(0).cwiseAbs().maxCoeff() : 0.0;
+  for (Eigen::Index i = 1; i < n; ++i) {
+    const double largest = omega.row(i).cwiseAbs().maxCoeff();
+    quiet[static_cast<std::size_t>(i)] = std::abs(t_s[i] - t_s[i - 1]) * std::max(previous, largest) <= angle_rad;
+    previous = largest;
+  }
+  return quiet;
+}
+
 Eigen::MatrixXd MountSolver::integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s,
                                        const Eigen::Ref<const Eigen::MatrixXd>& omega,
                                        const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond) {
+  return integrate(t_s, omega, q0, rcond, std::vector<unsigned char>());
+}
+
+Eigen::MatrixXd MountSolver::integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s,
+                                       const Eigen::Ref<const Eigen::MatrixXd>& omega,
+                                       const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond,
+                                       const std::vector<unsigned char>& quiet) {
   const Eigen::Index n = t_s.size();
   const int dof = chain_.dof();
   if (omega.rows() != n || omega.cols() != static_cast<Eigen::Index>(mounts_.size()) || q0.size() != dof) {
     throw InputError(format("%s: integrate: sizes; expected omega %ld x %zu and q0 %d, got %ld x %ld and %ld",
                             where_.c_str(), static_cast<long>(n), mounts_.size(), dof, static_cast<long>(omega.rows()),
                             static_cast<long>(omega.cols()), static_cast<long>(q0.size())));
+  }
+  if (!quiet.empty() && static_cast<Eigen::Index>(quiet.size()) != n) {
+    throw InputError(format("%s: integrate: %zu quiet-step flags for %ld samples; expected one per sample",
+                            where_.c_str(), quiet.size(), static_cast<long>(n)));
   }
   Eigen::MatrixXd q(n, dof);
   shortcut_solves_ = qr_solves_ = 0;
@@ -163,8 +191,10 @@ Eigen::MatrixXd MountSolver::integrate(const Eigen::Ref<const Eigen::VectorXd>& 
     for (int g = 0; g < rows; ++g) om[g] = omega(i, g);
     for (int k = 0; k < dof; ++k) pred[k] = qi[k] + dt * rate_prev[k];
     solveAt(pred, rate_pred, false);
-    for (int k = 0; k < dof; ++k) pred[k] = qi[k] + h * (rate_prev[k] + rate_pred[k]);  // first trapezoid
-    solveAt(pred, rate_pred, false);  // corrector: rates at that posture
+    if (quiet.empty() || !quiet[static_cast<std::size_t>(i)]) {
+      for (int k = 0; k < dof; ++k) pred[k] = qi[k] + h * (rate_prev[k] + rate_pred[k]);  // first trapezoid
+      solveAt(pred, rate_pred, false);  // second correction: rates at that posture
+    }
     for (int k = 0; k < dof; ++k) qi[k] += h * (rate_prev[k] + rate_pred[k]);
     solveAt(qi, rate_prev, true);
     if (rcond) (*rcond)[i] = rcond_;
