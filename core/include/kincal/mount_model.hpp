@@ -40,6 +40,13 @@ Eigen::VectorXd jointRatesFromGyros(const Chain& chain, const ChainData& data,
                                     const std::vector<GyroMount>& mounts,
                                     const Eigen::Ref<const Eigen::VectorXd>& omega, const std::string& where);
 
+/// The steps of a stream where the gyros hardly turn: `quiet[i]` is 1 when the step from sample
+/// i − 1 to i turns no gyro by more than `angle_rad` at either end (dt · max(|ω_{i−1}|, |ω_i|) over
+/// the gyros; `omega` N × gyros, rad/s, `t_s` N, s); quiet[0] = 0. MountSolver::integrate stops
+/// such a step after its first correction (see kQuietStepRad in kincal/integrator.hpp).
+std::vector<unsigned char> quietSteps(const Eigen::Ref<const Eigen::VectorXd>& t_s,
+                                      const Eigen::Ref<const Eigen::MatrixXd>& omega, double angle_rad);
+
 /// Reusable workspace of the per-sample solve (no allocation per sample after construction).
 ///
 /// How it solves (docs/decisions.md, "MountSolver: block-triangular solves"): M comes from the link
@@ -53,14 +60,6 @@ Eigen::VectorXd jointRatesFromGyros(const Chain& chain, const ChainData& data,
 /// near-singular postures, more gyros than free joints, other mounts, and `solve` — takes the
 /// column-pivoted Householder QR (Eigen's ColPivHouseholderQR, its storage sized once), with its
 /// rank check and message.
-/// The steps of a stream where the gyros hardly turn: `quiet[i]` is 1 when the step from sample
-/// i − 1 to i turns no gyro by more than `angle_rad` at either end (dt · max(|ω_{i−1}|, |ω_i|) over
-/// the gyros; `omega` N × gyros, rad/s, `t_s` N, s). There the second correction of
-/// MountSolver::integrate changes the posture by a second-order amount of that angle (about
-/// (dt·|ω|)² · |Δω|/|ω| per step), far below the gyros' noise. quiet[0] = 0.
-std::vector<unsigned char> quietSteps(const Eigen::Ref<const Eigen::VectorXd>& t_s,
-                                      const Eigen::Ref<const Eigen::MatrixXd>& omega, double angle_rad);
-
 class MountSolver {
  public:
   /// Checks that the mounts fit the chain (throws InputError naming `where`).

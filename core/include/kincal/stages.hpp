@@ -146,10 +146,9 @@ struct SensorCalibration {
   /// The change of every sensor parameter that counts as converged.
   double tolerance = 1e-9;
   /// Also converged: every sensor parameter changed by at most this fraction of its own σ in the
-  /// last re-integration (0: only `tolerance`). The passes converge linearly (each change about
-  /// 1/50 of the one before on the sample sessions), so the estimate is then within about
-  /// `tolerance_sigma`/50 σ of the fixed point; a pass more would not move any figure in its
-  /// printed digits.
+  /// last re-integration (0: only `tolerance`). The passes converge linearly (on s02 each change
+  /// 1/7 to 1/100 of the one before): the default stops the demo after 4 passes instead of 6,
+  /// every value within 3.3e-6 of its σ of the fixed point (docs/estimation.md).
   double tolerance_sigma = 1e-3;
   /// Parameters whose whitened Jacobian column is below this fraction of the largest are not
   /// observed by the protocol and are left at their nominal value (named in the report).
