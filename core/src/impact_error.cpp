@@ -145,7 +145,8 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
     // The columns used below: the estimate's sensor parameters and every gyro's bias (the angle
     // noise goes through those).
     for (const std::string& name : estimate.names) {
-      if (packIndex(name) >= 0) request.columns.push_back(packIndex(name));
+      const int column = packIndex(name);
+      if (column >= 0) request.columns.push_back(column);
     }
     for (int g = 0; g < ng; ++g) request.columns.push_back(dof + ng + g);
     const IntegrationResult res = integrator.integrate(*gyro, SensorParameters::unpack(p, dof, ng), request);
