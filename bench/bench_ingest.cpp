@@ -6,6 +6,10 @@
 // the hand-written code it replaced (bench/reference/sha256_own.cpp), both checked equal first;
 // the mount-model integration alone (MountSolver::integrate, dh6, 60 001 samples of a smooth
 // motion of all six joints: the read's integration without the file, the profile's harness).
+// The process's allocator is set as the command line sets it (kincal::keepFreedHeap), so the read
+// is timed as `kincal` runs it; with KINCAL_BENCH_MALLOC=default glibc's defaults stay and the
+// session read is reported as gyroAdcSessionDefaultMalloc (what the read cost before the command
+// line kept its freed heap: the baseline beside it in scripts/bench.sh's table).
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -13,8 +17,10 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <string_view>
 
 #include "builtin_models.hpp"
+#include "kincal/heap.hpp"
 #include "kincal/lvm.hpp"
 #include "kincal/mount_model.hpp"
 #include "kincal/registry.hpp"
@@ -122,9 +128,19 @@ void mountIntegrate(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(lvmParse)->Unit(benchmark::kMillisecond);
-BENCHMARK(gyroAdcSession)->Unit(benchmark::kMillisecond);
 BENCHMARK(sha256Evp)->Unit(benchmark::kMillisecond);
 BENCHMARK(sha256Own)->Unit(benchmark::kMillisecond);
 BENCHMARK(mountIntegrate)->Unit(benchmark::kMillisecond);
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  const char* malloc_setting = std::getenv("KINCAL_BENCH_MALLOC");
+  const bool glibc_default = malloc_setting && std::string_view(malloc_setting) == "default";
+  if (!glibc_default) keepFreedHeap();
+  benchmark::RegisterBenchmark(glibc_default ? "gyroAdcSessionDefaultMalloc" : "gyroAdcSession", gyroAdcSession)
+      ->Unit(benchmark::kMillisecond);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -19,6 +19,11 @@ KINCAL_BENCH_PROBLEMS="$out/problems.json" "$build/bench/bench_identify" --bench
 KINCAL_BENCH_SESSION="$out/ingest/ingest60/session.json" "$build/bench/bench_ingest" --benchmark_repetitions=3 \
   --benchmark_report_aggregates_only=true \
   --benchmark_format=json --benchmark_out="$out/ingest.json" --benchmark_out_format=json >/dev/null
+# The same session read with glibc's allocator at its defaults (before the command line kept its
+# freed heap): the session read's baseline in the same run.
+KINCAL_BENCH_MALLOC=default KINCAL_BENCH_SESSION="$out/ingest/ingest60/session.json" "$build/bench/bench_ingest" \
+  --benchmark_filter=gyroAdcSession --benchmark_repetitions=3 --benchmark_report_aggregates_only=true \
+  --benchmark_format=json --benchmark_out="$out/ingest_default_malloc.json" --benchmark_out_format=json >/dev/null
 # The hand-written SVD and the old mount-model QR beside Eigen's decompositions.
 "$build/bench/bench_linalg" --benchmark_repetitions=3 --benchmark_enable_random_interleaving=true --benchmark_min_time=0.2 \
   --benchmark_report_aggregates_only=true \

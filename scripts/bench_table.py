@@ -81,6 +81,7 @@ def fmt(ns):
 THROUGHPUT = [
     ("gyro_adc: .lvm parse alone (60 s, 6 ch, 1 kHz)", "lvmParse", 100.0),
     ("gyro_adc: whole session read (parse..relative)", "gyroAdcSession", None),
+    ("  same, glibc's default malloc (as before)", "gyroAdcSessionDefaultMalloc", None),
     ("SHA-256 of the .lvm, OpenSSL EVP (sha256Hex)", "sha256Evp", None),
     ("  same, the hand-written code it replaced", "sha256Own", None),
 ]

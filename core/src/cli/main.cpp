@@ -1,6 +1,5 @@
 // kincal: the command-line front end.
 #include <boost/program_options/errors.hpp>
-#include <malloc.h>
 #include <cstdio>
 #include <filesystem>
 #include <ios>
@@ -13,6 +12,7 @@
 #include "commands.hpp"
 #include "quality_cli.hpp"
 #include "kincal/error.hpp"
+#include "kincal/heap.hpp"
 #include "kincal/output_file.hpp"
 
 namespace kincal::cli {
@@ -91,13 +91,7 @@ void printHelp(std::ostream& out) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  // glibc's allocator maps every block above its (adaptive) threshold afresh and gives the top of
-  // the heap back once 2x that is free: each re-integration's session-long matrices (a few MB)
-  // were then faulted in again, page by page (kincal run configs/demo.json: 20,150 page faults,
-  // 0.18 s of system time; 8,160 and 0.08 s with these). Blocks up to 32 MB come from the heap and
-  // up to 256 MB of free heap are kept for the next one; peak memory 42 -> 52 MB on the demo.
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  kincal::keepFreedHeap();  // kincal/heap.hpp: the session-long matrices stay on the heap
   kincal::installOutputSignalHandlers();
   std::vector<std::string> args(argv + 1, argv + argc);
   if (args.empty()) {
