@@ -208,7 +208,8 @@ struct ReferenceSolver {
     return dq;
   }
 
-  /// `quiet` (when given): the steps that stop after the first correction.
+  /// `quiet` (when given): the steps of one solve, at the Euler prediction, whose rates and
+  /// condition estimate also start the next step.
   Eigen::MatrixXd integrate(const Eigen::VectorXd& t, const Eigen::MatrixXd& omega, const Eigen::VectorXd& q0,
                             Eigen::VectorXd& rc, const std::vector<unsigned char>* quiet = nullptr) {
     const Eigen::Index n = t.size();
@@ -221,12 +222,15 @@ struct ReferenceSolver {
       const double dt = t[i] - t[i - 1];
       pred = qi + dt * rate_prev;
       rate_pred = solve(pred, omega.row(i).transpose());
-      if (!quiet || !(*quiet)[static_cast<std::size_t>(i)]) {
+      if (quiet && (*quiet)[static_cast<std::size_t>(i)]) {
+        qi += 0.5 * dt * (rate_prev + rate_pred);
+        rate_prev = rate_pred;
+      } else {
         pred = qi + 0.5 * dt * (rate_prev + rate_pred);
         rate_pred = solve(pred, omega.row(i).transpose());
+        qi += 0.5 * dt * (rate_prev + rate_pred);
+        rate_prev = solve(qi, omega.row(i).transpose());
       }
-      qi += 0.5 * dt * (rate_prev + rate_pred);
-      rate_prev = solve(qi, omega.row(i).transpose());
       rc[i] = rcond;
       q.row(i) = qi.transpose();
     }
@@ -293,7 +297,7 @@ TEST_CASE("integrate agrees with the per-sample QR solve: angles to rounding, th
   }
 }
 
-TEST_CASE("quiet steps stop after the first correction: the reference's angles, one solve fewer each") {
+TEST_CASE("quiet steps take one solve, at the prediction: the reference's angles, two solves fewer each") {
   const ModelDescription model = builtin::dh6();
   Chain chain(model);
   const Eigen::VectorXd q0 = Eigen::Map<const Eigen::VectorXd>(model.start_posture.data(), 6);
@@ -308,7 +312,7 @@ TEST_CASE("quiet steps stop after the first correction: the reference's angles, 
   }
   MountSolver solver(chain, model.gyros, "solve");
   const Eigen::MatrixXd q = solver.integrate(t, omega, q0, &rc, quiet);
-  CHECK(solver.shortcutSolves() == 3 * 1500 + 1 - quiet_count);
+  CHECK(solver.shortcutSolves() == 3 * 1500 + 1 - 2 * quiet_count);
   ReferenceSolver reference{chain, model.gyros, "solve"};
   const Eigen::MatrixXd q_ref = reference.integrate(t, omega, q0, rc_ref, &quiet);
   CHECK((q - q_ref).cwiseAbs().maxCoeff() < 1e-12);

@@ -974,7 +974,7 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
 
   // dq/dp of the discrete scheme, step by step along the rows the angles went through: per step
   //   p1 = q + dt f0,  p2 = q + h (f0 + f1),  q' = q + h (f0 + f2),  h = dt/2,
-  // (a quiet step: q' = p2) with f1 = f(p1), f2 = f(p2), f0' = f(q'), and the same for their
+  // (a quiet step: q' = p2 and f0' = f1) with f1 = f(p1), f2 = f(p2), f0' = f(q'), and the same for their
   // derivatives:  d(f(x))/dp = ∂f/∂q · dx/dp + ∂f/∂p.
   Sensitivity sens(chain, mounts, p);
   const int P = sens.P;
@@ -1063,8 +1063,10 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
       sens.evaluate(p1.data(), om.data(), P1.data(), f1.data(), F1.data());
       const bool quiet = direction > 0 ? quiet_forward[static_cast<std::size_t>(i - z)]
                                        : quiet_backward[static_cast<std::size_t>(z - i)];
-      if (quiet) {
+      if (quiet) {  // f1 and its derivative start the next step
         for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F1[k]);
+        f0.swap(f1);
+        F0.swap(F1);
       } else {
         for (int k = 0; k < dof; ++k) {
           const auto kk = static_cast<std::size_t>(k);
@@ -1075,7 +1077,7 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
         for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F2[k]);
       }
       record(i);
-      if (i + direction != end)
+      if (!quiet && i + direction != end)
         sens.evaluate(q_row.data(), om.data(), S.data(), f0.data(), F0.data());
     }
   }

@@ -35,14 +35,15 @@ for fragment in [
     # angles to 1e-5 rad (the truth too), lengths to 0.01 mm with their 1σ
     "\n  zero_waist_rotation          rad    0.04321   0.04301 ± 0.00348",
     "\n  shoulder_height              mm     1374.14     1380.53 ± 13.31     1380.53 ± 13.31     1380.53 ± 13.31\n",
-    # identify's own counters: linear_qr one step, not identify + calibrate summed
-    "\n  iterations                                                    2                 993                   1\n",
     "\ntrajectory                                                                                        not run\n",
     "\n[a] linear_qr, calibrate: not applicable: calibrate: linear_qr solves only linear problems; this one is "
     "nonlinear (joint\n    offsets, scale factors, errors-in-variables or a robust loss) (hint: use ceres_lm or "
     "nlopt_simplex)\n",
 ]:
     check(fragment in so, f"demo compare lacks {fragment!r}:\n{so}")
+# identify's own counters: ceres_lm two steps and linear_qr one, not identify + calibrate summed
+# (nlopt simplex's count moves with the touch angles' last digits, so any count of it)
+check(re.search(r"\n  iterations {52}2 +\d+ {19}1\n", so), f"demo compare identify iterations:\n{so}")
 check(all(len(l) <= 120 for l in so.splitlines()), "demo compare: a line wider than 120 columns")
 
 # --- compare: long labels, --repeat, aligned by display width (every cell holds a 2-byte "±")

@@ -108,10 +108,11 @@ struct IntegrationResult {
 };
 
 /// The steps where the stream's gyros turn by at most this angle (dt · max |ω| at either end;
-/// quietSteps in kincal/mount_model.hpp) take one correction instead of two (Heun's method, also
-/// second order). On a 1 kHz stream that is every step below 1 rad/s: the holds and slow moves,
-/// 90 % of the demo's steps, not the fast part of a swing; on a 100 Hz stream below 0.1 rad/s.
-/// Measured on the virtual subject: the same error figures (docs/decisions.md).
+/// quietSteps in kincal/mount_model.hpp) take one solve instead of three: Heun's method (also
+/// second order) whose rates at the predicted posture also start the next step. On a 1 kHz stream
+/// that is every step below 1 rad/s: the holds and slow moves, 90 % of the demo's steps, not the
+/// fast part of a swing; on a 100 Hz stream below 0.1 rad/s. Measured on the virtual subject:
+/// the same error figures (docs/decisions.md).
 inline constexpr double kQuietStepRad = 1e-3;
 
 /// Integrates a GyroStream through the mount model of a chain. The chain's joint offsets and

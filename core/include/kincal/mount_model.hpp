@@ -42,8 +42,8 @@ Eigen::VectorXd jointRatesFromGyros(const Chain& chain, const ChainData& data,
 
 /// The steps of a stream where the gyros hardly turn: `quiet[i]` is 1 when the step from sample
 /// i − 1 to i turns no gyro by more than `angle_rad` at either end (dt · max(|ω_{i−1}|, |ω_i|) over
-/// the gyros; `omega` N × gyros, rad/s, `t_s` N, s); quiet[0] = 0. MountSolver::integrate stops
-/// such a step after its first correction (see kQuietStepRad in kincal/integrator.hpp).
+/// the gyros; `omega` N × gyros, rad/s, `t_s` N, s); quiet[0] = 0. MountSolver::integrate makes
+/// such a step with one solve (see kQuietStepRad in kincal/integrator.hpp).
 std::vector<unsigned char> quietSteps(const Eigen::Ref<const Eigen::VectorXd>& t_s,
                                       const Eigen::Ref<const Eigen::MatrixXd>& omega, double angle_rad);
 
@@ -80,7 +80,9 @@ class MountSolver {
   Eigen::MatrixXd integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Eigen::Ref<const Eigen::MatrixXd>& omega,
                             const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond = nullptr);
   /// The same, except that a step i − 1 → i with `quiet[i]` nonzero (N flags; see quietSteps)
-  /// stops after the first correction (Heun's method): two solves per sample instead of three.
+  /// is Heun's method with one solve instead of three: the rates at the predicted posture
+  /// q_{i−1} + dt·f end the step and also start the next one (in place of the rates at q_i), and
+  /// the step's condition estimate is theirs.
   Eigen::MatrixXd integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Eigen::Ref<const Eigen::MatrixXd>& omega,
                             const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond,
                             const std::vector<unsigned char>& quiet);

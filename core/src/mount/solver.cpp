@@ -190,13 +190,21 @@ Eigen::MatrixXd MountSolver::integrate(const Eigen::Ref<const Eigen::VectorXd>& 
     const double h = 0.5 * dt;
     for (int g = 0; g < rows; ++g) om[g] = omega(i, g);
     for (int k = 0; k < dof; ++k) pred[k] = qi[k] + dt * rate_prev[k];
-    solveAt(pred, rate_pred, false);
-    if (quiet.empty() || !quiet[static_cast<std::size_t>(i)]) {
+    if (!quiet.empty() && quiet[static_cast<std::size_t>(i)]) {
+      // A quiet step: one solve, at the predicted posture, whose rates (and condition estimate)
+      // also start the next step.
+      solveAt(pred, rate_pred, true);
+      for (int k = 0; k < dof; ++k) qi[k] += h * (rate_prev[k] + rate_pred[k]);
+      std::swap(w.rate_prev, w.rate_pred);
+      rate_prev = w.rate_prev.data();
+      rate_pred = w.rate_pred.data();
+    } else {
+      solveAt(pred, rate_pred, false);
       for (int k = 0; k < dof; ++k) pred[k] = qi[k] + h * (rate_prev[k] + rate_pred[k]);  // first trapezoid
       solveAt(pred, rate_pred, false);  // second correction: rates at that posture
+      for (int k = 0; k < dof; ++k) qi[k] += h * (rate_prev[k] + rate_pred[k]);
+      solveAt(qi, rate_prev, true);
     }
-    for (int k = 0; k < dof; ++k) qi[k] += h * (rate_prev[k] + rate_pred[k]);
-    solveAt(qi, rate_prev, true);
     if (rcond) (*rcond)[i] = rcond_;
     for (int k = 0; k < dof; ++k) q(i, k) = qi[k];
   }
