@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <map>
 #include <iostream>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -25,6 +26,7 @@
 #include "kincal/registry.hpp"
 #include "kincal/results.hpp"
 #include "kincal/session.hpp"
+#include "kincal/status.hpp"
 
 namespace po = boost::program_options;
 namespace fs = std::filesystem;
@@ -180,6 +182,7 @@ int batchCommand(const Args& args) {
     }
   }
   std::mutex mutex;
+  std::vector<std::optional<RunQuality>> written(sessions.size());  // each worker sets its sessions'
   std::atomic<std::size_t> next{0};
   std::size_t done = 0;
   const std::size_t to_run = sessions.size() - kept;
@@ -207,7 +210,9 @@ int batchCommand(const Args& args) {
         const fs::path result_path = out_dir / result;
         if (!result_path.parent_path().empty()) fs::create_directories(result_path.parent_path());
         // --resume: a result without a complete row is what a killed run left; it is replaced.
-        writeResultFile(result_path.string(), resultTree(run, result_path.string()), force || resume);
+        const ResultGroup tree = resultTree(run, result_path.string());
+        writeResultFile(result_path.string(), tree, force || resume);
+        written[i] = readStatus(tree);  // what batchQuality would read back from the file
         row.result = result;
         row.status = run.converged() ? "ok" : "not converged";
         const auto lengths = run.finalLengths();
@@ -264,7 +269,11 @@ int batchCommand(const Args& args) {
   // A shard did its work when every one of its sessions has its row; how they went is the merge's
   // to report (and a job array's afterok then starts the merge).
   if (sharded) return kExitOk;
-  const int quality_exit = batchQuality(out_dir, vm["fail-on"].as<std::string>(), std::cout);  // the status columns
+  std::map<std::string, RunQuality> statuses;  // the results written here: not read back
+  for (std::size_t i = 0; i < sessions.size(); ++i) {
+    if (written[i] && !rows[i].result.empty()) statuses.emplace(rows[i].result, *written[i]);
+  }
+  const int quality_exit = batchQuality(out_dir, vm["fail-on"].as<std::string>(), std::cout, {}, statuses);  // the status columns
   return code != kExitOk ? code : quality_exit;
 }
 

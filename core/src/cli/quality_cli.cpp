@@ -56,7 +56,7 @@ void checkFailOn(const std::string& level) {
 }
 
 int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostream& out,
-                 const std::vector<fs::path>& result_dirs) {
+                 const std::vector<fs::path>& result_dirs, const std::map<std::string, RunQuality>& written) {
   checkFailOn(fail_on);
   const fs::path h5 = out_dir / "summary.h5", csv_path = out_dir / "summary.csv";
   ResultGroup summary = readResultFile(h5.string());
@@ -73,8 +73,11 @@ int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostre
   for (std::size_t i = 0; i < n; ++i) {
     std::optional<RunQuality> q;
     if (i < results.size() && !results[i].empty()) {
+      const auto known = written.find(results[i]);
+      if (known != written.end()) q = known->second;
       // The result next to the summary, else in one of the other folders given (a merge's shards).
       for (const fs::path& dir : result_dirs.empty() ? std::vector<fs::path>{out_dir} : result_dirs) {
+        if (q) break;
         if (!fs::exists(dir / results[i])) continue;
         q = readStatus(readResultFile((dir / results[i]).string()));
         break;

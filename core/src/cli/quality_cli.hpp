@@ -3,12 +3,14 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <ostream>
 #include <string>
 
 #include "commands.hpp"
 #include "kincal/pipeline.hpp"
 #include "kincal/results.hpp"
+#include "kincal/status.hpp"
 
 namespace kincal::cli {
 
@@ -26,9 +28,12 @@ void checkFailOn(const std::string& level);
 /// chi2_dof_calibrate to both, prints the counts, and returns 1 when some session's quality is at
 /// or beyond `fail_on` ("warning" or "failed"; "none" never), else 0.
 /// `result_dirs`: where the results the rows name are (each row's result relative to one of them;
-/// empty: `out_dir`).
+/// empty: `out_dir`). `written`: the `/status` of results this process has just written (readStatus
+/// of the tree it wrote), by the row's result name; those are taken as they are instead of being
+/// read back from their files (one child process each, kincal/isolated.hpp).
 int batchQuality(const std::filesystem::path& out_dir, const std::string& fail_on, std::ostream& out,
-                 const std::vector<std::filesystem::path>& result_dirs = {});
+                 const std::vector<std::filesystem::path>& result_dirs = {},
+                 const std::map<std::string, RunQuality>& written = {});
 
 int exportCommand(const Args& args);
 int reportCommand(const Args& args);
