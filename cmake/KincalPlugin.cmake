@@ -29,5 +29,11 @@ function(kincal_add_plugin kind name)
   target_compile_definitions(${target} PRIVATE BOOST_DLL_USE_STD_FS)
   if(NOT ARG_NO_INSTALL AND DEFINED KINCAL_INSTALL_PLUGIN_DIR)
     install(TARGETS ${target} LIBRARY DESTINATION ${KINCAL_INSTALL_PLUGIN_DIR})
+    if(TARGET kincal)  # the core built here, not an installed package's imported kincal::core
+      # In kincal's own tree: linked with the build tree's RPATH (plugins/ -> lib/) and the
+      # installed one (lib/kincal/plugins/ -> lib/) together, so that no padded build RPATH
+      # (core/CMakeLists.txt) has the loader search the current directory.
+      set_target_properties(${target} PROPERTIES BUILD_WITH_INSTALL_RPATH ON INSTALL_RPATH "$ORIGIN/../lib;$ORIGIN/../..")
+    endif()
   endif()
 endfunction()

@@ -22,8 +22,11 @@ target_link_libraries(kincal_hdf5 PRIVATE kincal kincal_warnings ${HDF5_C_LIBRAR
 target_include_directories(kincal_hdf5 SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_include_directories(kincal_hdf5 PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_definitions(kincal_hdf5 PRIVATE ${HDF5_C_DEFINITIONS})
+# The installed targets are linked with their install RPATH, which holds for the build tree too:
+# for a rewrite at install CMake would pad the build RPATH with ':', an empty entry, which the
+# loader reads as the current directory (a build-tree kincal looked for its libraries there).
 set_target_properties(kincal_hdf5 PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib
-  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON BUILD_WITH_INSTALL_RPATH ON INSTALL_RPATH "$ORIGIN")
 install(TARGETS kincal_hdf5 LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 # OpenSSL's EVP declarations for core/src/sha256.cpp, which loads libcrypto at the first digest.
 target_include_directories(kincal SYSTEM PRIVATE ${OPENSSL_INCLUDE_DIR})
@@ -51,7 +54,7 @@ target_include_directories(kincal PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 add_executable(kincal_cli ${KINCAL_CLI_SOURCES})
 set_target_properties(kincal_cli PROPERTIES OUTPUT_NAME kincal RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}
-  INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+  BUILD_WITH_INSTALL_RPATH ON INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR};$ORIGIN/lib")  # installed; the build tree
 target_link_libraries(kincal_cli PRIVATE kincal Boost::program_options kincal_warnings)
 add_dependencies(kincal_cli kincal_hdf5)  # opened at run time, not linked
 # matio's header only: core/src/cli/export.cpp opens the library at the first .mat export (linked, it

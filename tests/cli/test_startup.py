@@ -39,6 +39,15 @@ check(rc == 0, f"fk: rc {rc} {se[-500:]}")
 check(heavy(files) == [], f"fk loaded {heavy(files)}")
 check("libkincal_model_dh6.so" in files, f"fk: the dh6 plugin not loaded: {sorted(files)}")
 
+# The loader never looks for a library in the current directory: no relative "trying file=" in
+# LD_DEBUG=libs (a build RPATH padded with ':' for install has an empty entry, which means ".").
+# fk loads the CLI's libraries and the dh6 plugin; inspect the HDF5 module and libhdf5 through it.
+for args in (["fk", "--model", "dh6", "--q", "0,0,0,0,0,0"], ["inspect", "tests/golden/s01.h5"]):
+    rc, so, se = run(*args, env=dict(os.environ, LD_DEBUG="libs"))
+    tried = re.findall(r"trying file=(\S+)", se)
+    check(rc == 0 and tried and all(os.path.isabs(f) for f in tried),
+          f"{args[0]}: the loader tried relative paths {[f for f in tried if not os.path.isabs(f)][:3]}")
+
 # identify with two touches made by fk: the model and the default solver, nothing heavy.
 touches = []
 for i, q in enumerate([[0.1, 0.2, -0.3, 0.5, 0.1, -0.2], [-0.4, 0.1, 0.2, 0.9, -0.3, 0.4],
