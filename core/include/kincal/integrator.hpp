@@ -112,7 +112,7 @@ struct IntegrationResult {
 /// second order) whose rates at the predicted posture also start the next step. On a 1 kHz stream
 /// that is every step below 1 rad/s: the holds and slow moves, 90 % of the demo's steps, not the
 /// fast part of a swing; on a 100 Hz stream below 0.1 rad/s. Measured on the virtual subject:
-/// the same error figures (docs/decisions.md).
+/// the same error figures, but for one trial whose saturation repair had failed (docs/decisions.md).
 inline constexpr double kQuietStepRad = 1e-3;
 
 /// Integrates a GyroStream through the mount model of a chain. The chain's joint offsets and
