@@ -5,7 +5,8 @@
 // .lvm); SHA-256 of the session's .lvm file (2.86 MB) by kincal's sha256Hex (OpenSSL EVP) and by
 // the hand-written code it replaced (bench/reference/sha256_own.cpp), both checked equal first;
 // the mount-model integration alone (MountSolver::integrate, dh6, 60 001 samples of a smooth
-// motion of all six joints: the read's integration without the file, the profile's harness).
+// motion of all six joints: the profile's harness; every step takes the full scheme, where the
+// read's integration takes one solve on the steps where the gyros are quiet, kQuietStepRad).
 // The process's allocator is set as the command line sets it (kincal::keepFreedHeap), so the read
 // is timed as `kincal` runs it; with KINCAL_BENCH_MALLOC=default glibc's defaults stay and the
 // session read is reported as gyroAdcSessionDefaultMalloc (what the read cost before the command

@@ -938,7 +938,7 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
   IntegrationResult result;
   result.q.resize(n, dof);
   result.rcond.resize(n);
-  // The steps where the gyros hardly turn take one correction instead of two (quietSteps). Judged
+  // The steps where the gyros hardly turn take one solve instead of three (quietSteps). Judged
   // on the stream's rates, not the corrected ones, so the same steps at every sensor parameter:
   // dq/dp below stays the derivative of one scheme.
   const Eigen::VectorXd t_back = -stream.t_s.head(z + 1).reverse();

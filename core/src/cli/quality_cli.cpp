@@ -74,13 +74,15 @@ int batchQuality(const fs::path& out_dir, const std::string& fail_on, std::ostre
     std::optional<RunQuality> q;
     if (i < results.size() && !results[i].empty()) {
       const auto known = written.find(results[i]);
-      if (known != written.end()) q = known->second;
-      // The result next to the summary, else in one of the other folders given (a merge's shards).
-      for (const fs::path& dir : result_dirs.empty() ? std::vector<fs::path>{out_dir} : result_dirs) {
-        if (q) break;
-        if (!fs::exists(dir / results[i])) continue;
-        q = readStatus(readResultFile((dir / results[i]).string()));
-        break;
+      if (known != written.end()) {
+        q = known->second;
+      } else {
+        // The result next to the summary, else in one of the other folders given (a merge's shards).
+        for (const fs::path& dir : result_dirs.empty() ? std::vector<fs::path>{out_dir} : result_dirs) {
+          if (!fs::exists(dir / results[i])) continue;
+          q = readStatus(readResultFile((dir / results[i]).string()));
+          break;
+        }
       }
     }
     if (!q) {

@@ -195,9 +195,7 @@ Eigen::MatrixXd MountSolver::integrate(const Eigen::Ref<const Eigen::VectorXd>& 
       // also start the next step.
       solveAt(pred, rate_pred, true);
       for (int k = 0; k < dof; ++k) qi[k] += h * (rate_prev[k] + rate_pred[k]);
-      std::swap(w.rate_prev, w.rate_pred);
-      rate_prev = w.rate_prev.data();
-      rate_pred = w.rate_pred.data();
+      std::swap(rate_prev, rate_pred);
     } else {
       solveAt(pred, rate_pred, false);
       for (int k = 0; k < dof; ++k) pred[k] = qi[k] + h * (rate_prev[k] + rate_pred[k]);  // first trapezoid
