@@ -98,8 +98,9 @@ void gyroAdcSession(benchmark::State& state) {
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * bytes);
 }
 
-/// dh6's gyro rates for q_k(t) = a_k (sin(f_k t + k) − sin k), 1 kHz for 60 s.
-void mountIntegrate(benchmark::State& state) {
+/// dh6's gyro rates for q_k(t) = a_k (sin(f_k t + k) − sin k), 1 kHz for 60 s; with the
+/// condition estimate of every sample (as the read) or without (as calibrate's passes).
+void mountIntegrateHarness(benchmark::State& state, bool condition) {
   const ModelDescription model = builtin::dh6();
   Chain chain(model);
   MountSolver solver(chain, model.gyros, "bench");
@@ -119,12 +120,14 @@ void mountIntegrate(benchmark::State& state) {
   const Eigen::VectorXd q0 = Eigen::VectorXd::Zero(6);
   Eigen::VectorXd rcond;
   for (auto _ : state) {
-    Eigen::MatrixXd angles = solver.integrate(t, omega, q0, &rcond);
+    Eigen::MatrixXd angles = solver.integrate(t, omega, q0, condition ? &rcond : nullptr);
     benchmark::DoNotOptimize(angles.data());
   }
   state.counters["shortcut_solves"] = static_cast<double>(solver.shortcutSolves());
   state.counters["qr_solves"] = static_cast<double>(solver.qrSolves());
 }
+void mountIntegrate(benchmark::State& state) { mountIntegrateHarness(state, true); }
+void mountIntegrateNoRcond(benchmark::State& state) { mountIntegrateHarness(state, false); }
 
 }  // namespace
 
@@ -132,6 +135,7 @@ BENCHMARK(lvmParse)->Unit(benchmark::kMillisecond);
 BENCHMARK(sha256Evp)->Unit(benchmark::kMillisecond);
 BENCHMARK(sha256Own)->Unit(benchmark::kMillisecond);
 BENCHMARK(mountIntegrate)->Unit(benchmark::kMillisecond);
+BENCHMARK(mountIntegrateNoRcond)->Unit(benchmark::kMillisecond);
 
 int main(int argc, char** argv) {
   const char* malloc_setting = std::getenv("KINCAL_BENCH_MALLOC");

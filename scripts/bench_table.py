@@ -54,7 +54,9 @@ PAIRS += [
      "scipy lm", None, None),
 ]
 # The session read's integration alone (MountSolver::integrate, 180 001 solves).
-PAIRS += [("mount-model integration alone, 60 s dh6", "mountIntegrate", None, None, None, None)]
+PAIRS += [("mount-model integration alone, 60 s dh6", "mountIntegrate", None, None, None, None),
+          ("  same, no condition estimates (calibrate)", "mountIntegrateNoRcond", "mountIntegrate", "with rcond",
+           None, None)]
 
 # Hand-written kernels beside Eigen's decompositions (bench_linalg; ratio = Eigen's time / ours).
 for what, key in (("thin SVD of J*D, 6x5 (identify, 2 t.)", "t2"), ("thin SVD of J*D, 12x5 (4 t.)", "t4"),

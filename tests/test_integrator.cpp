@@ -103,10 +103,65 @@ TEST_CASE(
     for (const bool sensitivities : {false, true}) {
       IntegrationRequest request;
       request.sensitivities = sensitivities;
+      request.windows.emplace_back(200, 260);
       const IntegrationResult r = integrator.integrate(stream, p, request);
       CHECK(r.q == q);
       CHECK(r.rcond == rc);
+      // Without the condition estimates: no rcond, the same bits of everything else.
+      const IntegrationResult none = integrator.integrate(stream, p, request, IntegrationScope{.condition = false});
+      CHECK(none.rcond.size() == 0);
+      CHECK(none.q == r.q);
+      CHECK(none.window_q[0] == r.window_q[0]);
+      CHECK(none.window_dq_dp.size() == r.window_dq_dp.size());
+      if (sensitivities) CHECK(none.window_dq_dp[0] == r.window_dq_dp[0]);
     }
+    // The mount solver without rcond: the same angles, and no estimate made (lastRcond is still
+    // the one of the solve before).
+    const Eigen::VectorXd unit = Eigen::VectorXd::Unit(gyros, 0);
+    solver.solve(startPosture(model), unit);
+    const double before = solver.lastRcond();
+    CHECK(before > 0.0);
+    CHECK(before != rc[rc.size() - 1]);
+    CHECK(solver.integrate(stream.t_s, stream.omega, p.zero_posture_rad, nullptr, quiet) == q);
+    CHECK(solver.lastRcond() == before);
+  }
+}
+
+TEST_CASE("only the rows the request names: their bits, NaN beyond them") {
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  const int gyros = static_cast<int>(model.gyros.size());
+  const SensorParameters truth_p = someParameters(model, gyros);
+  PostureIntegrator integrator(chain, model.gyros, "test");
+  const long zero_index = 700;
+  const GyroStream stream = simulate(chain, model.gyros, motion(chain.dof(), 0.3), truth_p, 1.5, zero_index);
+  const long n = static_cast<long>(stream.t_s.size());
+  IntegrationRequest request;
+  request.windows.emplace_back(300, 350);
+  request.windows.emplace_back(900, 950);
+  request.rows.push_back(1000);
+  const IntegrationResult all = integrator.integrate(stream, truth_p, request);
+  for (const bool condition : {true, false}) {
+    CAPTURE(condition);
+    const IntegrationResult some =
+        integrator.integrate(stream, truth_p, request, IntegrationScope{.condition = condition, .every_row = false});
+    // Rows 300..1000 (the first window's first row to the requested row) as the whole pass has them.
+    CHECK(some.q.middleRows(300, 701) == all.q.middleRows(300, 701));
+    CHECK(some.q.topRows(300).array().isNaN().all());
+    CHECK(some.q.bottomRows(n - 1001).array().isNaN().all());
+    if (condition) {
+      CHECK(some.rcond.segment(300, 701) == all.rcond.segment(300, 701));
+      CHECK(std::isnan(some.rcond[299]));
+      CHECK(std::isnan(some.rcond[1001]));
+    } else {
+      CHECK(some.rcond.size() == 0);
+    }
+    for (std::size_t w = 0; w < 2; ++w) {
+      CHECK(some.window_q[w] == all.window_q[w]);
+      CHECK(some.window_spread[w] == all.window_spread[w]);
+      CHECK(some.window_dq_dp[w] == all.window_dq_dp[w]);
+    }
+    CHECK(some.row_dq_dp[0] == all.row_dq_dp[0]);
   }
 }
 

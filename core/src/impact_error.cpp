@@ -149,7 +149,9 @@ ImpactError impactError(const Chain& chain, const ModelDescription& model, const
       if (column >= 0) request.columns.push_back(column);
     }
     for (int g = 0; g < ng; ++g) request.columns.push_back(dof + ng + g);
-    const IntegrationResult res = integrator.integrate(*gyro, SensorParameters::unpack(p, dof, ng), request);
+    const IntegrationResult res =
+        integrator.integrate(*gyro, SensorParameters::unpack(p, dof, ng), request,
+                             IntegrationScope{.condition = false, .every_row = false});
     dq_dp = res.row_dq_dp;
   }
   // A sensor-parameter column of the window's angles.

@@ -866,6 +866,12 @@ std::vector<std::string> PostureIntegrator::parameterNames() const {
 
 IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const SensorParameters& p,
                                                const IntegrationRequest& request) const {
+  return integrate(stream, p, request, IntegrationScope{});
+}
+
+IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const SensorParameters& p,
+                                               const IntegrationRequest& request,
+                                               IntegrationScope scope) const {
   const Chain& chain = impl_->chain;
   const std::vector<GyroMount>& mounts = impl_->mounts;
   const char* where = impl_->where.c_str();
@@ -935,29 +941,47 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
     for (Eigen::Index i = 0; i < n; ++i) omega_true(i, g) = (stream.omega(i, g) - b) / e1;
   }
   const Eigen::Index z = stream.zero_index;
+  // The rows integrated: lo..hi (all, or those the request names with the zero row).
+  Eigen::Index lo = 0, hi = n - 1;
+  if (!scope.every_row) {
+    lo = hi = z;
+    for (const auto& [first, last] : request.windows) {
+      lo = std::min<Eigen::Index>(lo, first);
+      hi = std::max<Eigen::Index>(hi, last - 1);
+    }
+    for (const long row : request.rows) {
+      lo = std::min<Eigen::Index>(lo, row);
+      hi = std::max<Eigen::Index>(hi, row);
+    }
+  }
+  const Eigen::Index ahead = hi - z + 1, behind = z - lo + 1;  // rows z..hi, and z..lo backwards
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
   IntegrationResult result;
-  result.q.resize(n, dof);
-  result.rcond.resize(n);
+  result.q.setConstant(n, dof, kNaN);
+  if (scope.condition) result.rcond.setConstant(n, kNaN);
   // The steps where the gyros hardly turn take one solve instead of three (quietSteps). Judged
   // on the stream's rates, not the corrected ones, so the same steps at every sensor parameter:
   // dq/dp below stays the derivative of one scheme.
-  const Eigen::VectorXd t_back = -stream.t_s.head(z + 1).reverse();
+  const Eigen::VectorXd t_back = -stream.t_s.segment(lo, behind).reverse();
   const std::vector<unsigned char> quiet_forward =
-      quietSteps(stream.t_s.tail(n - z), stream.omega.bottomRows(n - z), kQuietStepRad);
+      quietSteps(stream.t_s.segment(z, ahead), stream.omega.middleRows(z, ahead), kQuietStepRad);
   const std::vector<unsigned char> quiet_backward =
-      quietSteps(t_back, stream.omega.topRows(z + 1).colwise().reverse(), kQuietStepRad);
+      quietSteps(t_back, stream.omega.middleRows(lo, behind).colwise().reverse(), kQuietStepRad);
   {
     // The mounts with their misaligned axes (the nominal ones, bit for bit, at zero tilt).
     MountSolver solver(chain, tiltedMounts(mounts, p.gyro_tilt), impl_->where);
     Eigen::VectorXd rc;
-    result.q.bottomRows(n - z) = solver.integrate(
-        stream.t_s.tail(n - z), omega_true.bottomRows(n - z), p.zero_posture_rad, &rc, quiet_forward);
-    result.rcond.tail(n - z) = rc;
-    if (z > 0) {
-      const Eigen::MatrixXd omega_back = -omega_true.topRows(z + 1).colwise().reverse();
-      const Eigen::MatrixXd q_back = solver.integrate(t_back, omega_back, p.zero_posture_rad, &rc, quiet_backward);
-      result.q.topRows(z) = q_back.bottomRows(z).colwise().reverse();
-      result.rcond.head(z) = rc.tail(z).reverse();
+    Eigen::VectorXd* const rc_wanted = scope.condition ? &rc : nullptr;
+    result.q.middleRows(z, ahead) =
+        solver.integrate(stream.t_s.segment(z, ahead), omega_true.middleRows(z, ahead),
+                         p.zero_posture_rad, rc_wanted, quiet_forward);
+    if (scope.condition) result.rcond.segment(z, ahead) = rc;
+    if (z > lo) {
+      const Eigen::MatrixXd omega_back = -omega_true.middleRows(lo, behind).colwise().reverse();
+      const Eigen::MatrixXd q_back =
+          solver.integrate(t_back, omega_back, p.zero_posture_rad, rc_wanted, quiet_backward);
+      result.q.middleRows(lo, z - lo) = q_back.bottomRows(z - lo).colwise().reverse();
+      if (scope.condition) result.rcond.segment(lo, z - lo) = rc.tail(z - lo).reverse();
     }
   }
   for (const auto& [first, last] : request.windows) {

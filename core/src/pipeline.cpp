@@ -101,7 +101,8 @@ void addRepairToImpactError(RunResult& run, const Chain& chain, const Chain& hom
   Recording rec = run.recording;  // one copy; each case below sets its swings' angles
   auto figuresWith = [&](const Eigen::VectorXd& A, RepairShape shape) {
     const GyroStream g = repairedStream(clipped, repair.stretches, A, shape);
-    const IntegrationResult res = integrator.integrate(g, p, request);
+    const IntegrationResult res =
+        integrator.integrate(g, p, request, IntegrationScope{.condition = false});
     for (Swing& sw : rec.swings) {
       if (sw.first_sample >= 0) sw.q = res.q.middleRows(sw.first_sample, sw.q.rows());
     }
@@ -327,7 +328,8 @@ RunResult runPipeline(const json& doc, const std::string& where, PluginRegistry&
     const PostureIntegrator integrator(home, run.model.gyros, "trajectory");
     IntegrationRequest request;
     request.sensitivities = false;
-    const IntegrationResult res = integrator.integrate(*run.recording.gyro, sensor_p, request);
+    const IntegrationResult res = integrator.integrate(*run.recording.gyro, sensor_p, request,
+                                                       IntegrationScope{.condition = false});
     for (Swing& swing : run.recording.swings) {
       if (swing.first_sample < 0) continue;
       swing.q = res.q.middleRows(swing.first_sample, swing.q.rows());

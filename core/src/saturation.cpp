@@ -192,7 +192,8 @@ SaturationRepair repairSaturation(const Chain& home, const std::vector<GyroMount
   IntegrationRequest full;
   full.sensitivities = false;
   full.windows.push_back(out.return_rows);
-  const IntegrationResult base = integrator.integrate(stream, p, full);
+  const IntegrationResult base =
+      integrator.integrate(stream, p, full, IntegrationScope{.condition = false});
   out.return_residual_before_rad = base.window_q[0] - p.zero_posture_rad;
 
   const long r0 = lo - 1;
@@ -214,7 +215,8 @@ SaturationRepair repairSaturation(const Chain& home, const std::vector<GyroMount
   GyroStream work = sub0;
   auto residual = [&](const Eigen::VectorXd& A, RepairShape shape) {
     applyExcess(work, stream, out.stretches, A, shape, r0);
-    const IntegrationResult res = integrator.integrate(work, ps, request);
+    const IntegrationResult res =
+        integrator.integrate(work, ps, request, IntegrationScope{.condition = false});
     Eigen::VectorXd r(dof + K);
     r.head(dof) = (res.window_q[0] - p.zero_posture_rad) / return_sigma_rad;
     r.tail(K) = A.cwiseQuotient(prior_sigma);

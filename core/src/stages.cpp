@@ -693,7 +693,9 @@ Estimate calibrateSensors(const ModelDescription& model, Chain chain, std::vecto
           ? std::optional<std::vector<Eigen::VectorXd>>(touchRateNoise(used, *gyro, ng))
           : std::nullopt;
   for (iteration = 1; iteration <= c.max_iterations; ++iteration) {
-    const IntegrationResult res = integrator.integrate(*gyro, SensorParameters::unpack(s, dof, ng), request);
+    const IntegrationResult res =
+        integrator.integrate(*gyro, SensorParameters::unpack(s, dof, ng), request,
+                             IntegrationScope{.condition = false, .every_row = false});
     for (std::size_t i = 0; i < touch_count; ++i) {
       used[i].q = res.window_q[i];
       used[i].q_spread = res.window_spread[i];

@@ -178,7 +178,8 @@ Validation validateTouches(const ModelDescription& model, const Recording& recor
     IntegrationRequest request;
     for (const Touch& t : touches) request.windows.emplace_back(t.first_sample, t.last_sample);
     const IntegrationResult res =
-        integrator.integrate(*gyro, SensorParameters::unpack(estimate.sensor_parameters, dof, ng), request);
+        integrator.integrate(*gyro, SensorParameters::unpack(estimate.sensor_parameters, dof, ng),
+                             request, IntegrationScope{.condition = false, .every_row = false});
     for (std::size_t i = 0; i < touches.size(); ++i) {
       touches[i].q = res.window_q[i];
       touches[i].q_spread = res.window_spread[i];

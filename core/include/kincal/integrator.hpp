@@ -94,10 +94,21 @@ struct IntegrationRequest {
   std::vector<int> columns;
 };
 
+/// What `PostureIntegrator::integrate` computes besides what the request asks for.
+struct IntegrationScope {
+  /// IntegrationResult::rcond, per row (false: rcond is empty and the solves make no condition
+  /// estimate, a sixth of a quiet step's cost).
+  bool condition = true;
+  /// The angles of every row (false: of the rows from the first to the last that the request's
+  /// windows and rows name, the zero row with them, and NaN elsewhere; rcond too). A row's angles
+  /// depend only on the steps between it and the zero row, so those rows have the same bits.
+  bool every_row = true;
+};
+
 /// What `PostureIntegrator::integrate` returns.
 struct IntegrationResult {
-  Eigen::MatrixXd q;                           ///< joint angles of every row (N × dof), rad
-  Eigen::VectorXd rcond;                       ///< reciprocal condition estimate of M per row (N)
+  Eigen::MatrixXd q;      ///< joint angles of every row (N × dof; see IntegrationScope), rad
+  Eigen::VectorXd rcond;  ///< reciprocal condition estimate of M per row (N; see IntegrationScope)
   std::vector<Eigen::VectorXd> window_q;       ///< per window: mean posture (dof), rad
   std::vector<Eigen::VectorXd> window_spread;  ///< per window: standard deviation per joint (dof), rad
   std::vector<Eigen::MatrixXd> window_dq_dp;   ///< per window: mean of dq/dp over its rows (dof × P)
@@ -140,6 +151,10 @@ class PostureIntegrator {
   /// MountSolver's InputError, naming `where`.
   IntegrationResult integrate(const GyroStream& stream, const SensorParameters& p,
                               const IntegrationRequest& request) const;
+  /// The same, within `scope` (the three-argument call is the default scope): the angles, rcond,
+  /// the windows' and rows' figures and dq/dp it computes have the bits of the default scope's.
+  IntegrationResult integrate(const GyroStream& stream, const SensorParameters& p,
+                              const IntegrationRequest& request, IntegrationScope scope) const;
 
  private:
   struct Impl;

@@ -77,6 +77,7 @@ class MountSolver {
   /// corrections), so M is evaluated at the posture the rates belong to. Returns N × dof (rad).
   /// When `rcond` is given it receives, per sample, the reciprocal condition estimate of M at the
   /// sample's posture (see lastRcond): near 0 the gyros hardly see some joint-rate combination.
+  /// Without it no estimate is made (a sixth of a quiet step's cost; the same angles).
   Eigen::MatrixXd integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Eigen::Ref<const Eigen::MatrixXd>& omega,
                             const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond = nullptr);
   /// The same, except that a step i − 1 → i with `quiet[i]` nonzero (N flags; see quietSteps)
@@ -86,8 +87,9 @@ class MountSolver {
   Eigen::MatrixXd integrate(const Eigen::Ref<const Eigen::VectorXd>& t_s, const Eigen::Ref<const Eigen::MatrixXd>& omega,
                             const Eigen::Ref<const Eigen::VectorXd>& q0, Eigen::VectorXd* rcond,
                             const std::vector<unsigned char>& quiet);
-  /// Reciprocal condition estimate of M at the last solve: min |R_kk| / max |R_kk| of its
-  /// column-pivoted QR over the free joints (1 = well conditioned; 0 = singular).
+  /// Reciprocal condition estimate of M at the last solve that made one (`solve`, or `integrate`
+  /// with `rcond`): min |R_kk| / max |R_kk| of its column-pivoted QR over the free joints (1 = well
+  /// conditioned; 0 = singular).
   double lastRcond() const { return rcond_; }
   const std::vector<GyroMount>& mounts() const { return mounts_; }
   /// How many solves of the last `integrate` took the block-triangular shortcut, and how many the

@@ -167,8 +167,9 @@ Eigen::MatrixXd MountSolver::integrate(const Eigen::Ref<const Eigen::VectorXd>& 
   double* om = w.omega.data();
   const int rows = w.rows;
   // One solve at `posture`: the shortcut when it applies, else the QR with its rank check. At the
-  // sample's own posture (`own`) also the condition estimate.
+  // sample's own posture (`own`) also the condition estimate, when the caller asked for them.
   auto solveAt = [&](const double* posture, double* rate, bool own) {
+    own = own && rcond != nullptr;
     if (w.shortcut && w.kernel(w, posture, om, rate, own ? &rcond_ : nullptr)) {
       ++shortcut_solves_;
       return;
