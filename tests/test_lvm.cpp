@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -710,6 +711,78 @@ TEST_CASE("time going backwards within a segment") {
   CHECK_THROWS_WITH_AS(parse(standardFile({"0\t1\t2", "0.002\t1\t2", "0.001\t1\t2"})),
                        "file.lvm:26: column 1 \"X_Value\": time goes backwards within segment 1; "
                        "expected at least 0.002 (line 25), got 0.001 (hint: sort the rows, or "
+                       "split the file where the time restarts)",
+                       InputError);
+}
+
+TEST_CASE("rows of plain decimals, read in one pass, have the bits of rows read cell by cell") {
+  // The reader takes a row of plain decimals (digits, a decimal separator, a leading minus) in
+  // one pass over the line, and any other row cell by cell; a row that starts with a space is
+  // always read cell by cell (its first cell is trimmed). The same rows both ways: the same bits.
+  std::mt19937_64 rng(20261217);
+  for (const std::string decimal : {".", ","}) {
+    std::vector<std::string> rows;
+    for (int i = 0; i < 3000; ++i) {
+      auto cell = [&](int kind) {
+        char text[64];
+        const double x = std::ldexp(static_cast<double>(rng() >> 11), -static_cast<int>(rng() % 60));
+        switch (kind) {
+          case 0: std::snprintf(text, sizeof text, "%llu", static_cast<unsigned long long>(rng() % 65536)); break;
+          case 1: std::snprintf(text, sizeof text, "%.*f", static_cast<int>(rng() % 19), -x); break;
+          case 2: std::snprintf(text, sizeof text, "%.17g", x); break;  // often an exponent
+          case 3: std::snprintf(text, sizeof text, "%.20f", x); break;  // more digits than the scan takes
+          default: std::snprintf(text, sizeof text, "-0"); break;
+        }
+        std::string out = text;
+        if (decimal == ",") std::replace(out.begin(), out.end(), '.', ',');
+        return out;
+      };
+      char time[32];
+      std::snprintf(time, sizeof time, "%.6f", 0.001 * i);
+      std::string row = time;
+      if (decimal == ",") std::replace(row.begin(), row.end(), '.', ',');
+      const std::string a = cell(static_cast<int>(rng() % 5)), b = cell(static_cast<int>(rng() % 2));
+      row.append(1, '\t').append(a).append(1, '\t').append(b);
+      if (rng() % 4 == 0) row += "\t";  // an empty Comment cell
+      rows.push_back(row);
+    }
+    std::vector<std::string> spaced = rows;
+    for (auto& row : spaced) row.insert(row.begin(), ' ');
+    const LvmTable a = parse(standardFile(rows, "One", decimal));
+    const LvmTable b = parse(standardFile(spaced, "One", decimal));
+    REQUIRE(a.rows == 3000);
+    REQUIRE(b.rows == 3000);
+    REQUIRE(a.channels.size() == 2);
+    for (std::size_t k = 0; k < 2; ++k) {
+      REQUIRE(a.channels[k].values.size() == 3000);
+      REQUIRE(b.channels[k].values.size() == 3000);
+      CHECK(std::memcmp(a.channels[k].values.data(), b.channels[k].values.data(), 3000 * sizeof(double)) == 0);
+      CHECK(std::memcmp(a.channels[k].x.data(), b.channels[k].x.data(), 3000 * sizeof(double)) == 0);
+    }
+    // The same rows as CSV (the decimal point only).
+    if (decimal == ".") {
+      std::string csv = "time,A,B\n", csv_spaced = csv;
+      for (std::string row : rows) {
+        std::replace(row.begin(), row.end(), '\t', ',');
+        if (!row.empty() && row.back() == ',') row.pop_back();
+        csv += row + "\n";
+        csv_spaced += " " + row + "\n";
+      }
+      const LvmTable c = parseCsvText(csv);
+      const LvmTable d = parseCsvText(csv_spaced);
+      REQUIRE(c.rows == 3000);
+      REQUIRE(d.rows == 3000);
+      for (std::size_t k = 0; k < 2; ++k) {
+        CHECK(std::memcmp(c.channels[k].values.data(), a.channels[k].values.data(), 3000 * sizeof(double)) == 0);
+        CHECK(std::memcmp(d.channels[k].values.data(), a.channels[k].values.data(), 3000 * sizeof(double)) == 0);
+        CHECK(std::memcmp(c.channels[k].x.data(), a.channels[k].x.data(), 3000 * sizeof(double)) == 0);
+      }
+    }
+  }
+  // A plain row after plain rows whose time goes back: the message names the row before it.
+  CHECK_THROWS_WITH_AS(parse(standardFile({"0\t1\t2", "0.001\t1\t2", "0.002\t-1\t2", "0.0015\t1\t2"})),
+                       "file.lvm:27: column 1 \"X_Value\": time goes backwards within segment 1; "
+                       "expected at least 0.002 (line 26), got 0.0015 (hint: sort the rows, or "
                        "split the file where the time restarts)",
                        InputError);
 }

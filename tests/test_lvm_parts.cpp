@@ -31,6 +31,33 @@ TEST_CASE("parseNumber: plain decimals, decimal comma, empty, bad, non-finite, o
   CHECK(parseNumber("1e999", '.', v) == NumberStatus::kOutOfRange);
 }
 
+TEST_CASE("scanPlainDecimal: where a plain decimal stops, and what it refuses") {
+  auto scan = [](std::string_view text, char decimal, double& v) -> long {
+    const char* end = scanPlainDecimal(text.data(), text.data() + text.size(), decimal, v);
+    return end ? end - text.data() : -1;
+  };
+  double v = 0;
+  CHECK(scan("32722\t1", '.', v) == 5);
+  CHECK(v == 32722.0);
+  CHECK(scan("-0.125,5", '.', v) == 6);
+  CHECK(v == -0.125);
+  CHECK(scan("0,5\t", ',', v) == 3);
+  CHECK(v == 0.5);
+  CHECK(scan("1e5", '.', v) == 1);  // the exponent is left to the caller
+  CHECK(scan("7.", '.', v) == 2);
+  CHECK(v == 7.0);
+  CHECK(scan("-\t1", '.', v) == -1);
+  CHECK(scan(".\t1", '.', v) == -1);
+  CHECK(scan("\t1", '.', v) == -1);
+  CHECK(scan("1234567890123456789", '.', v) == -1);  // 19 digits, above 2^53
+  CHECK(scan("9007199254740992", '.', v) == 16);      // 2^53
+  CHECK(v == 9007199254740992.0);
+  CHECK(scan("9007199254740993", '.', v) == -1);      // above 2^53
+  CHECK(scan("12345678901234567890", '.', v) == -1);  // 20 digits
+  CHECK(scan("0.00000000000000000001", '.', v) == -1);  // 21 digits
+  CHECK(scan("123456789012345678901234\t1", '.', v) == -1);
+}
+
 TEST_CASE("parseNumber gives from_chars' bits on random plain decimals") {
   std::mt19937_64 rng(7);
   int checked = 0;

@@ -80,6 +80,7 @@ void TableParser::runCsv() {
   bool header_found = false;
   while (reader_.next(line)) {
     if (isBlank(line.text, ',')) continue;
+    if (header_found && plainDataRow(line)) continue;  // a row of plain decimals, in one pass
     splitCsv(line.text, line.number);
     if (!header_found) {
       header_found = true;

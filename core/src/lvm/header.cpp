@@ -7,6 +7,13 @@ namespace kincal::lvm {
 void TableParser::runLvm() {
   Line line;
   while (reader_.next(line)) {
+    // The rows of a recording first: a line that starts with a digit or a minus is a data row here.
+    if (state_ == State::kData && !line.text.empty() &&
+        (static_cast<unsigned char>(line.text[0] - '0') < 10 || line.text[0] == '-') &&
+        plainDataRow(line)) {
+      previous_blank_ = false;
+      continue;
+    }
     if (isBlank(line.text, separator_)) {
       previous_blank_ = true;
       continue;

@@ -12,26 +12,44 @@ enum class NumberStatus { kOk, kEmpty, kBad, kNonFinite, kOutOfRange };
 // The cells of a recording are mostly plain decimals (ADC counts, times): `[-]digits[.digits]`
 // with at most 19 digits, a mantissa m ≤ 2^53 and k ≤ 22 digits after the point. Their value is
 // m / 10^k: one correctly rounded division of two exact doubles (Clinger's fast path), so the
-// value from_chars gives, for a third of its cost. False for anything else (from_chars decides).
-inline bool parsePlainDecimal(const char* first, const char* last, char decimal, double& value) {
-  static constexpr double kPow10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
-                                        1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+// value from_chars gives, for a third of its cost. Scans the longest such prefix of
+// [first, last) and returns where it stops, or nullptr when the prefix is not one of those
+// numbers (from_chars decides then).
+inline const char* scanPlainDecimal(const char* first, const char* last, char decimal,
+                                    double& value) {
+  static constexpr double kPow10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                        1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                        1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
   const bool negative = first != last && *first == '-';
   if (negative) ++first;
-  if (last - first > 20) return false;  // more than 19 digits and a point
   std::uint64_t mantissa = 0;
   const char* p = first;
-  while (p != last && static_cast<unsigned char>(*p - '0') < 10) mantissa = mantissa * 10 + static_cast<unsigned char>(*p++ - '0');
+  // At most 20 digits before the checks below refuse the number: the mantissa cannot wrap.
+  const char* const stop = last - first > 21 ? first + 21 : last;
+  while (p != stop && static_cast<unsigned char>(*p - '0') < 10)
+    mantissa = mantissa * 10 + static_cast<unsigned char>(*p++ - '0');
   std::ptrdiff_t digits = p - first, fraction = 0;
-  if (p != last && *p == decimal) {
+  if (p != stop && *p == decimal) {
     const char* start = ++p;
-    while (p != last && static_cast<unsigned char>(*p - '0') < 10) mantissa = mantissa * 10 + static_cast<unsigned char>(*p++ - '0');
+    while (p != stop && static_cast<unsigned char>(*p - '0') < 10)
+      mantissa = mantissa * 10 + static_cast<unsigned char>(*p++ - '0');
     fraction = p - start;
     digits += fraction;
   }
-  if (p != last || digits == 0 || digits > 19 || mantissa > (std::uint64_t{1} << 53) || fraction > 22) return false;
+  if (p - first > 20 || digits == 0 || digits > 19 || mantissa > (std::uint64_t{1} << 53) ||
+      fraction > 22)
+    return nullptr;
   const double magnitude = static_cast<double>(mantissa) / kPow10[fraction];
   value = negative ? -magnitude : magnitude;
+  return p;
+}
+
+// True, with its value, when the whole of [first, last) is such a plain decimal.
+inline bool parsePlainDecimal(const char* first, const char* last, char decimal, double& value) {
+  double scanned = 0.0;
+  const char* end = scanPlainDecimal(first, last, decimal, scanned);
+  if (end != last) return false;
+  value = scanned;
   return true;
 }
 

@@ -193,6 +193,13 @@ class TableParser {
 
   void dataRow(const Line& line);
 
+  // A data row of plain decimals (scanPlainDecimal) in every data cell, separated by single
+  // separators (and at most a trailing one), in a layout without cells that must stay empty,
+  // whose times do not go backwards: stored as dataRow stores it, in one pass over the line, and
+  // true. False for anything else, with nothing stored: dataRow then reads it (and names what is
+  // wrong).
+  bool plainDataRow(const Line& line);
+
   // ----- result
   static bool allEmpty(const std::vector<double>& column);
 
@@ -234,6 +241,8 @@ class TableParser {
   std::vector<ChannelInfo> channel_info_;
   std::size_t rows_ = 0;
 
+  bool plain_rows_ = false;         // the layout lets plainDataRow take rows
+  std::vector<double> row_values_;  // plainDataRow's values before they are stored
   std::vector<double> last_x_;
   std::vector<std::size_t> last_x_line_;
   std::size_t previous_data_cells_ = 0;

@@ -61,6 +61,9 @@ void TableParser::startSegment(Layout layout, const ChannelHeader* header) {
   last_x_.assign(layout_.names.size(), -std::numeric_limits<double>::infinity());
   last_x_line_.assign(layout_.names.size(), 0);
   previous_data_cells_ = 0;
+  plain_rows_ = !layout_.names.empty() && std::none_of(layout_.target.begin(), layout_.target.end(),
+                                                       [](std::size_t t) { return t == kNone; });
+  row_values_.assign(layout_.names.size(), 0.0);
 }
 
 void TableParser::applyChannelHeader(const ChannelHeader& header, std::size_t segment) {
@@ -258,6 +261,38 @@ void TableParser::dataRow(const Line& line) {
   }
   ++rows_;
   previous_data_cells_ = row_data_cells;
+}
+
+bool TableParser::plainDataRow(const Line& line) {
+  if (!plain_rows_ || rows_ == 0) return false;  // the first row reserves the columns
+  const Layout& layout = layout_;
+  const std::size_t data_cells = layout.names.size();
+  const char* p = line.text.data();
+  const char* const end = p + line.text.size();
+  double* const values = row_values_.data();
+  for (std::size_t i = 0; i < data_cells; ++i) {
+    const char* stop = scanPlainDecimal(p, end, decimal_, values[i]);
+    if (stop == nullptr) return false;
+    if (i + 1 < data_cells) {
+      if (stop == end || *stop != separator_) return false;
+      p = stop + 1;
+    } else if (stop != end && !(*stop == separator_ && stop + 1 == end)) {
+      return false;  // more cells, or text after the number: dataRow decides
+    }
+  }
+  for (std::size_t i = 0; i < data_cells; ++i) {
+    if (layout.is_x[i] != 0 && values[i] < last_x_[i]) return false;
+  }
+  for (std::size_t i = 0; i < data_cells; ++i) {
+    if (layout.is_x[i] != 0) {
+      last_x_[i] = values[i];
+      last_x_line_[i] = line.number;
+    }
+    columns_[layout.target[i]].push_back(values[i]);
+  }
+  ++rows_;
+  previous_data_cells_ = data_cells;
+  return true;
 }
 
 bool TableParser::allEmpty(const std::vector<double>& column) {
