@@ -127,7 +127,7 @@ TEST_CASE(
   }
 }
 
-TEST_CASE("only the rows the request names: their bits, NaN beyond them") {
+TEST_CASE("only the rows the request names: the solver's angles, or the pass's own, NaN beyond them") {
   const ModelDescription model = builtin::dh6();
   Chain chain(model);
   const int gyros = static_cast<int>(model.gyros.size());
@@ -145,24 +145,75 @@ TEST_CASE("only the rows the request names: their bits, NaN beyond them") {
     CAPTURE(condition);
     const IntegrationResult some =
         integrator.integrate(stream, truth_p, request, IntegrationScope{.condition = condition, .every_row = false});
-    // Rows 300..1000 (the first window's first row to the requested row) as the whole pass has them.
-    CHECK(some.q.middleRows(300, 701) == all.q.middleRows(300, 701));
     CHECK(some.q.topRows(300).array().isNaN().all());
     CHECK(some.q.bottomRows(n - 1001).array().isNaN().all());
+    const Eigen::MatrixXd span = some.q.middleRows(300, 701);
     if (condition) {
+      // With the estimates the mount solver makes the angles: rows 300..1000 (the first window's
+      // first row to the requested row) as the whole pass has them, and everything from them.
+      CHECK(span == all.q.middleRows(300, 701));
       CHECK(some.rcond.segment(300, 701) == all.rcond.segment(300, 701));
       CHECK(std::isnan(some.rcond[299]));
       CHECK(std::isnan(some.rcond[1001]));
+      for (std::size_t w = 0; w < 2; ++w) {
+        CHECK(some.window_q[w] == all.window_q[w]);
+        CHECK(some.window_spread[w] == all.window_spread[w]);
+        CHECK(some.window_dq_dp[w] == all.window_dq_dp[w]);
+      }
+      CHECK(some.row_dq_dp[0] == all.row_dq_dp[0]);
     } else {
+      // Without them the pass integrates the angles itself: the solver's scheme with the rates of
+      // the sensitivity kernel, the same to rounding (the shortcut's and the kernel's solves
+      // round differently), and the sensitivities at those angles.
       CHECK(some.rcond.size() == 0);
+      const double angles = (span - all.q.middleRows(300, 701)).cwiseAbs().maxCoeff();
+      double windows = 0.0, sensitivities = 0.0;
+      for (std::size_t w = 0; w < 2; ++w) {
+        windows = std::max(windows, (some.window_q[w] - all.window_q[w]).cwiseAbs().maxCoeff());
+        windows = std::max(windows, (some.window_spread[w] - all.window_spread[w]).cwiseAbs().maxCoeff());
+        sensitivities = std::max(sensitivities, (some.window_dq_dp[w] - all.window_dq_dp[w]).cwiseAbs().maxCoeff());
+      }
+      sensitivities = std::max(sensitivities, (some.row_dq_dp[0] - all.row_dq_dp[0]).cwiseAbs().maxCoeff());
+      MESSAGE("own angles against the solver's: " << angles << " rad, windows " << windows << " rad, dq/dp "
+                                                    << sensitivities);
+      CHECK(angles > 0.0);  // its own: not the solver's bits
+      CHECK(angles < 1e-13);
+      CHECK(windows < 1e-13);
+      CHECK(sensitivities < 1e-12);
     }
-    for (std::size_t w = 0; w < 2; ++w) {
-      CHECK(some.window_q[w] == all.window_q[w]);
-      CHECK(some.window_spread[w] == all.window_spread[w]);
-      CHECK(some.window_dq_dp[w] == all.window_dq_dp[w]);
-    }
-    CHECK(some.row_dq_dp[0] == all.row_dq_dp[0]);
   }
+}
+
+TEST_CASE("a pass with its own angles hands a near-singular stretch to the mount solver, with its bits") {
+  // dh6 with shoulder flexion swept through 90°, where g2 and g3 see joints 2 and 3 in one plane:
+  // the solver's bound fails there and it takes the QR; the pass then takes the solver's angles.
+  const ModelDescription model = builtin::dh6();
+  Chain chain(model);
+  const int gyros = static_cast<int>(model.gyros.size());
+  SensorParameters p = SensorParameters::zero(chain.dof(), gyros);
+  p.zero_posture_rad = startPosture(model);
+  Motion m = motion(6, 0.1);
+  m.phase.setZero();
+  m.A[2] = 1.25;  // shoulder flexion from 20° through 90° (at t ≈ 1.2 s after the zero row)
+  m.w[2] = 1.0;
+  const GyroStream stream = simulate(chain, model.gyros, m, p, 1.6, 0);
+  PostureIntegrator integrator(chain, model.gyros, "test");
+  IntegrationRequest request;
+  request.windows.emplace_back(1400, 1500);
+  const IntegrationResult all = integrator.integrate(stream, p, request);
+  const IntegrationResult some =
+      integrator.integrate(stream, p, request, IntegrationScope{.condition = false, .every_row = false});
+  REQUIRE(all.rcond.size() == 1601);
+  CHECK(all.rcond.head(1500).minCoeff() < 0.02);  // the reader flags such samples ill_conditioned
+  CHECK(some.q.topRows(1500) == all.q.topRows(1500));
+  CHECK(some.window_q[0] == all.window_q[0]);
+  CHECK(some.window_dq_dp[0] == all.window_dq_dp[0]);
+  // The same request on the stream's first second, before the singular posture: its own angles.
+  request.windows[0] = {400, 500};
+  const IntegrationResult early =
+      integrator.integrate(stream, p, request, IntegrationScope{.condition = false, .every_row = false});
+  CHECK(early.q.topRows(500) != all.q.topRows(500));
+  CHECK((early.q.topRows(500) - all.q.topRows(500)).cwiseAbs().maxCoeff() < 1e-13);
 }
 
 TEST_CASE(

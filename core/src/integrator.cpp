@@ -11,6 +11,7 @@
 #include "kincal/error.hpp"
 #include "kincal/format.hpp"
 #include "kincal/mount_model.hpp"
+#include "mount/shortcut.hpp"
 #include "sincos.hpp"
 
 namespace kincal {
@@ -154,6 +155,12 @@ struct Sensitivity {
   /// evaluateBlocked's groups of P columns to propagate (zero posture, gains, biases, first and
   /// second tilts): all unless the request names columns (the other kernels compute all).
   bool chunks[5] = {true, true, true, true, true};
+  /// evaluateBlocked also checks the mount solver's bound on the condition of M (its shortcut's,
+  /// kShortcutMaxCondition) and sets `ill` where it fails: the angles of a pass that integrates
+  /// them with its own rates are then made again by the mount solver (the QR there).
+  bool check_condition = false;
+  bool ill = false;
+  double frob_bound = 0.0;  // ‖T‖_F² ≤ this at every posture (unit axes: |T_rc| ≤ |scale_c|)
 
   /// `the_mounts` are the nominal mounts; the axes used are those misaligned by p.gyro_tilt.
   Sensitivity(const Chain& the_chain, const std::vector<GyroMount>& the_mounts,
@@ -212,6 +219,13 @@ struct Sensitivity {
       if (square_blocks && c == n) {
         block_end = end;
         blocked = fixed > 0 && small_blocks;
+        for (int r = 0; r < n; ++r) {
+          for (int k = 0; k < end[static_cast<std::size_t>(r)]; ++k) {
+            const double sk = scale[static_cast<std::size_t>(free_joint[static_cast<std::size_t>(k)])];
+            frob_bound += sk * sk;
+          }
+        }
+        frob_bound *= 1.0 + 1e-6;
       }
     }
     const auto d = static_cast<std::size_t>(dof), gs = static_cast<std::size_t>(ng),
@@ -416,6 +430,31 @@ struct Sensitivity {
             1.0 / (T[r0][r0] * T[r0 + 1][r0 + 1] - T[r0][r0 + 1] * T[r0 + 1][r0]);
         inv[b][0][0] = T[r0 + 1][r0 + 1] * det_inv, inv[b][0][1] = -T[r0][r0 + 1] * det_inv;
         inv[b][1][0] = -T[r0 + 1][r0] * det_inv, inv[b][1][1] = T[r0][r0] * det_inv;
+      }
+    }
+    if (check_condition) {
+      // The mount solver's bound (mount/shortcut.hpp, `substitute`): for ‖v‖∞ ≤ 1 and x = T⁻¹v,
+      // group by group ‖x_b‖∞ ≤ ‖D_b⁻¹‖∞ · max over its rows of (1 + Σ_c |T_rc| · bound_c), and
+      // cond₂(M)² ≤ n · ‖T‖_F² · ‖T⁻¹‖∞².
+      double bound_of[D], inv_norm = 0.0;
+      for (int b = 0; b < groups; ++b) {
+        const int r0 = begin[b], r1 = begin[b + 1];
+        double reach = 0.0;
+        for (int r = r0; r < r1; ++r) {
+          double sum = 1.0;
+          for (int c = 0; c < r0; ++c) sum += std::abs(T[r][c]) * bound_of[c];
+          reach = std::max(reach, sum);
+        }
+        const double block_bound =
+            r1 - r0 == 1 ? reach * std::abs(inv[b][0][0])
+                         : reach * std::max(std::abs(inv[b][0][0]) + std::abs(inv[b][0][1]),
+                                            std::abs(inv[b][1][0]) + std::abs(inv[b][1][1]));
+        for (int r = r0; r < r1; ++r) bound_of[r] = block_bound;
+        inv_norm = std::max(inv_norm, block_bound);
+      }
+      if (!(D * frob_bound * inv_norm * inv_norm <=
+            mount::kShortcutMaxCondition * mount::kShortcutMaxCondition)) {
+        ill = true;
       }
     }
     for (int b = 0; b < groups; ++b) {
@@ -967,34 +1006,39 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
       quietSteps(stream.t_s.segment(z, ahead), stream.omega.middleRows(z, ahead), kQuietStepRad);
   const std::vector<unsigned char> quiet_backward =
       quietSteps(t_back, stream.omega.middleRows(lo, behind).colwise().reverse(), kQuietStepRad);
-  {
+  // The angles by the mount solver (its shortcut, else the QR with its rank check).
+  auto anglesBySolver = [&] {
     // The mounts with their misaligned axes (the nominal ones, bit for bit, at zero tilt).
     MountSolver solver(chain, tiltedMounts(mounts, p.gyro_tilt), impl_->where);
     Eigen::VectorXd rc;
     Eigen::VectorXd* const rc_wanted = scope.condition ? &rc : nullptr;
-    result.q.middleRows(z, ahead) =
-        solver.integrate(stream.t_s.segment(z, ahead), omega_true.middleRows(z, ahead),
-                         p.zero_posture_rad, rc_wanted, quiet_forward);
+    result.q.middleRows(z, ahead) = solver.integrate(stream.t_s.segment(z, ahead), omega_true.middleRows(z, ahead),
+                                                     p.zero_posture_rad, rc_wanted, quiet_forward);
     if (scope.condition) result.rcond.segment(z, ahead) = rc;
     if (z > lo) {
       const Eigen::MatrixXd omega_back = -omega_true.middleRows(lo, behind).colwise().reverse();
-      const Eigen::MatrixXd q_back =
-          solver.integrate(t_back, omega_back, p.zero_posture_rad, rc_wanted, quiet_backward);
+      const Eigen::MatrixXd q_back = solver.integrate(t_back, omega_back, p.zero_posture_rad, rc_wanted, quiet_backward);
       result.q.middleRows(lo, z - lo) = q_back.bottomRows(z - lo).colwise().reverse();
       if (scope.condition) result.rcond.segment(lo, z - lo) = rc.tail(z - lo).reverse();
     }
+  };
+  auto windowFigures = [&] {
+    for (const auto& [first, last] : request.windows) {
+      const Eigen::MatrixXd block = result.q.middleRows(first, last - first);
+      const Eigen::VectorXd mean = block.colwise().mean().transpose();
+      result.window_q.push_back(mean);
+      result.window_spread.push_back(
+          ((block.rowwise() - mean.transpose()).array().square().colwise().sum() /
+           static_cast<double>(last - first))
+              .sqrt()
+              .transpose());
+    }
+  };
+  if (!request.sensitivities) {
+    anglesBySolver();
+    windowFigures();
+    return result;
   }
-  for (const auto& [first, last] : request.windows) {
-    const Eigen::MatrixXd block = result.q.middleRows(first, last - first);
-    const Eigen::VectorXd mean = block.colwise().mean().transpose();
-    result.window_q.push_back(mean);
-    result.window_spread.push_back(
-        ((block.rowwise() - mean.transpose()).array().square().colwise().sum() /
-         static_cast<double>(last - first))
-            .sqrt()
-            .transpose());
-  }
-  if (!request.sensitivities) return result;
 
   // dq/dp of the discrete scheme, step by step along the rows the angles went through: per step
   //   p1 = q + dt f0,  p2 = q + h (f0 + f1),  q' = q + h (f0 + f2),  h = dt/2,
@@ -1053,10 +1097,6 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
     }
   };
 
-  loadRow(z, q_row, true);
-  sens.evaluate(q_row.data(), om.data(), S_zero.data(), f_zero.data(), F_zero.data());
-  S = S_zero;
-  record(z);
   // Each direction stops after the farthest row it must record: a row's sensitivity depends only
   // on the steps before it, so the rows recorded are those of a pass to the stream's ends.
   Eigen::Index last_forward = z, last_backward = z;
@@ -1068,43 +1108,80 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
     last_forward = std::max<Eigen::Index>(last_forward, row);
     last_backward = std::min<Eigen::Index>(last_backward, row);
   }
-  for (const int direction : {+1, -1}) {
+  // q' = q + h (fa + fb) of row i, as the mount solver's step makes it.
+  auto storeAngles = [&](Eigen::Index i, const std::vector<double>& q, const std::vector<double>& fa,
+                         const std::vector<double>& fb, double h) {
+    for (int k = 0; k < dof; ++k) {
+      const auto kk = static_cast<std::size_t>(k);
+      result.q(i, k) = q[kk] + h * (fa[kk] + fb[kk]);
+    }
+  };
+  // The pass. `own_angles`: the angles are this pass's, q' of each step from its own rates (the
+  // mount solver's scheme, its rates from evaluateBlocked instead of the solver's: the same to
+  // rounding), and false as soon as a posture fails the solver's condition bound.
+  auto propagate = [&](bool own_angles) {
+    for (auto& sum : window_sum) std::fill(sum.begin(), sum.end(), 0.0);
+    if (own_angles) result.q.row(z) = p.zero_posture_rad.transpose();
+    loadRow(z, q_row, true);
+    sens.evaluate(q_row.data(), om.data(), S_zero.data(), f_zero.data(), F_zero.data());
+    if (sens.ill) return false;
     S = S_zero;
-    F0 = F_zero;
-    f0 = f_zero;
-    const Eigen::Index end = direction > 0 ? last_forward + 1 : last_backward - 1;
-    for (Eigen::Index i = z + direction; i != end; i += direction) {
-      const Eigen::Index prev = i - direction;
-      const double dt = stream.t_s[i] - stream.t_s[prev];
-      const double h = 0.5 * dt;
-      loadRow(prev, q_prev, false);
-      loadRow(i, q_row, true);
-      for (int k = 0; k < dof; ++k) {
-        const auto kk = static_cast<std::size_t>(k);
-        p1[kk] = q_prev[kk] + dt * f0[kk];
-      }
-      for (std::size_t k = 0; k < dp; ++k) P1[k] = S[k] + dt * F0[k];
-      sens.evaluate(p1.data(), om.data(), P1.data(), f1.data(), F1.data());
-      const bool quiet = direction > 0 ? quiet_forward[static_cast<std::size_t>(i - z)]
-                                       : quiet_backward[static_cast<std::size_t>(z - i)];
-      if (quiet) {  // f1 and its derivative start the next step
-        for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F1[k]);
-        f0.swap(f1);
-        F0.swap(F1);
-      } else {
+    record(z);
+    for (const int direction : {+1, -1}) {
+      S = S_zero;
+      F0 = F_zero;
+      f0 = f_zero;
+      const Eigen::Index end = direction > 0 ? last_forward + 1 : last_backward - 1;
+      for (Eigen::Index i = z + direction; i != end; i += direction) {
+        const Eigen::Index prev = i - direction;
+        const double dt = stream.t_s[i] - stream.t_s[prev];
+        const double h = 0.5 * dt;
+        loadRow(prev, q_prev, false);
+        loadRow(i, q_row, true);
         for (int k = 0; k < dof; ++k) {
           const auto kk = static_cast<std::size_t>(k);
-          p2[kk] = q_prev[kk] + h * (f0[kk] + f1[kk]);
+          p1[kk] = q_prev[kk] + dt * f0[kk];
         }
-        for (std::size_t k = 0; k < dp; ++k) P2[k] = S[k] + h * (F0[k] + F1[k]);
-        sens.evaluate(p2.data(), om.data(), P2.data(), f2.data(), F2.data());
-        for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F2[k]);
+        for (std::size_t k = 0; k < dp; ++k) P1[k] = S[k] + dt * F0[k];
+        sens.evaluate(p1.data(), om.data(), P1.data(), f1.data(), F1.data());
+        const bool quiet = direction > 0 ? quiet_forward[static_cast<std::size_t>(i - z)]
+                                         : quiet_backward[static_cast<std::size_t>(z - i)];
+        if (quiet) {  // f1 and its derivative start the next step
+          if (own_angles) storeAngles(i, q_prev, f0, f1, h);
+          for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F1[k]);
+          f0.swap(f1);
+          F0.swap(F1);
+        } else {
+          for (int k = 0; k < dof; ++k) {
+            const auto kk = static_cast<std::size_t>(k);
+            p2[kk] = q_prev[kk] + h * (f0[kk] + f1[kk]);
+          }
+          for (std::size_t k = 0; k < dp; ++k) P2[k] = S[k] + h * (F0[k] + F1[k]);
+          sens.evaluate(p2.data(), om.data(), P2.data(), f2.data(), F2.data());
+          if (own_angles) storeAngles(i, q_prev, f0, f2, h);
+          for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F2[k]);
+        }
+        if (sens.ill) return false;
+        if (own_angles) loadRow(i, q_row, false);
+        record(i);
+        if (!quiet && i + direction != end) sens.evaluate(q_row.data(), om.data(), S.data(), f0.data(), F0.data());
       }
-      record(i);
-      if (!quiet && i + direction != end)
-        sens.evaluate(q_row.data(), om.data(), S.data(), f0.data(), F0.data());
     }
+    return !sens.ill;
+  };
+  // A pass that needs neither the angles of every row nor their condition estimates integrates the
+  // angles itself (the fixed-size blocked kernel evaluates the rates at the solver's postures
+  // anyway): a pass less per calibration iteration. Where a posture fails the solver's bound, the
+  // solver makes the angles (its QR there, or its rank error) and the pass is made again on them.
+  const bool own_angles = sens.blocked && !scope.every_row && !scope.condition;
+  sens.check_condition = own_angles;
+  if (!own_angles || !propagate(true)) {
+    sens.check_condition = false;
+    sens.ill = false;
+    anglesBySolver();
+    propagate(false);
   }
+  windowFigures();
   for (std::size_t w = 0; w < request.windows.size(); ++w) {
     const double count = static_cast<double>(request.windows[w].second - request.windows[w].first);
     result.window_dq_dp.push_back(

@@ -101,7 +101,16 @@ struct IntegrationScope {
   bool condition = true;
   /// The angles of every row (false: of the rows from the first to the last that the request's
   /// windows and rows name, the zero row with them, and NaN elsewhere; rcond too). A row's angles
-  /// depend only on the steps between it and the zero row, so those rows have the same bits.
+  /// depend only on the steps between it and the zero row, so those rows have the same bits,
+  /// except in the one case below.
+  ///
+  /// Both false, with sensitivities (calibrate's passes, the error at the ball, the touch
+  /// validation) and a model whose mount matrix is block triangular with blocks of 1 or 2 (every
+  /// shipped one): the sensitivity pass integrates the angles itself, the mount solver's scheme with
+  /// its own rates at the same postures, instead of after the solver (a third fewer solves). Its
+  /// rates round differently from the solver's: the angles agree to ~1e-16 rad (test_integrator:
+  /// 5.6e-17 over 700 rows). Where a posture fails the solver's condition bound the solver makes the
+  /// angles after all (its QR there, or its rank error), with their bits.
   bool every_row = true;
 };
 
@@ -152,7 +161,8 @@ class PostureIntegrator {
   IntegrationResult integrate(const GyroStream& stream, const SensorParameters& p,
                               const IntegrationRequest& request) const;
   /// The same, within `scope` (the three-argument call is the default scope): the angles, rcond,
-  /// the windows' and rows' figures and dq/dp it computes have the bits of the default scope's.
+  /// the windows' and rows' figures and dq/dp it computes have the bits of the default scope's,
+  /// but for the sensitivity pass's own angles (IntegrationScope::every_row).
   IntegrationResult integrate(const GyroStream& stream, const SensorParameters& p,
                               const IntegrationRequest& request, IntegrationScope scope) const;
 
