@@ -135,6 +135,31 @@ TEST_CASE("the angle gathered between two rows: its variance against a Monte Car
   CHECK_THROWS_AS(angleVariance(s, 0, 0, kRows), std::out_of_range);
 }
 
+TEST_CASE("the rows' weights, computed once, give every gyro the variances of its own call") {
+  // Two gyros of different noise and walk on the same rows and windows: one pass over the rows
+  // (angleNoiseWeights) serves both, with the bits of angleVariance per gyro.
+  GyroStream s = stream(0.003, 0.002);
+  s.rate_noise = Eigen::Vector2d(0.003, 0.011);
+  s.bias_walk = Eigen::Vector2d(0.002, 0.0005);
+  for (const auto& [from, to] : std::vector<std::pair<long, long>>{{1000, 1400}, {2900, 600}, {0, 2999}}) {
+    const AngleNoiseWeights w = angleNoiseWeights(s, from, to);
+    CHECK_FALSE(w.empty);
+    CHECK(w.rows == std::labs(to - from));
+    for (int g = 0; g < 2; ++g) {
+      const AngleNoise once = angleVariance(s, g, w), own = angleVariance(s, g, from, to);
+      CHECK(once.white == own.white);
+      CHECK(once.windows == own.windows);
+      CHECK(once.walk == own.walk);
+    }
+    // The walk part scales with the walk's square, the rest with the noise's.
+    CHECK(angleVariance(s, 1, w).walk == relative(angleVariance(s, 0, w).walk * 0.0625, 1e-12));
+    CHECK(angleVariance(s, 1, w).white == relative(angleVariance(s, 0, w).white * (0.011 * 0.011) / (0.003 * 0.003), 1e-12));
+  }
+  CHECK(angleNoiseWeights(s, 700, 700).empty);
+  CHECK(angleVariance(s, 1, angleNoiseWeights(s, 700, 700)).total() == 0.0);
+  CHECK_THROWS_AS(angleNoiseWeights(s, -1, 10), std::out_of_range);
+}
+
 TEST_CASE("the zero window alone: the closed form sigma^2 (1/N - 2k/(n0 N) + 1/n0)") {
   GyroStream s = stream(0.003, 0.0);
   s.bias_windows.clear();  // the sensor does not say: the zero window [0, 200) is assumed

@@ -8,10 +8,10 @@
 
 namespace kincal {
 
-AngleNoise angleVariance(const GyroStream& stream, int g, long from, long to) {
+AngleNoiseWeights angleNoiseWeights(const GyroStream& stream, long from, long to) {
   const long n = static_cast<long>(stream.t_s.size());
   if (from < 0 || from >= n || to < 0 || to >= n) throw std::out_of_range("angleNoise: row outside the stream");
-  AngleNoise out;
+  AngleNoiseWeights out;
   const long r0 = stream.zero_index;
   const long lo = std::min(from, to), hi = std::max(from, to);  // the integral's rows [lo, hi)
   const long N = hi - lo;
@@ -19,8 +19,6 @@ AngleNoise angleVariance(const GyroStream& stream, int g, long from, long to) {
   const double span = std::abs(stream.t_s[hi] - stream.t_s[lo]);
   if (!(span > 0)) return out;
   const double dt = span / static_cast<double>(N);
-  const double sigma = g < stream.rate_noise.size() ? stream.rate_noise[g] : 0.0;
-  const double q = g < stream.bias_walk.size() ? stream.bias_walk[g] * stream.bias_walk[g] : 0.0;
 
   std::vector<BiasWindow> windows = stream.bias_windows;
   bool interpolated = stream.bias_interpolated;
@@ -77,10 +75,29 @@ AngleNoise angleVariance(const GyroStream& stream, int g, long from, long to) {
       walk2 += a * a;
     }
   }
-  out.white = sigma * sigma * dt * dt * static_cast<double>(N);
-  out.windows = sigma * sigma * dt * dt * (noise2 - static_cast<double>(N));
-  out.walk = q * dt * dt * dt * walk2;
+  out.empty = false;
+  out.rows = N;
+  out.dt = dt;
+  out.noise2 = noise2;
+  out.walk2 = walk2;
   return out;
+}
+
+AngleNoise angleVariance(const GyroStream& stream, int g, const AngleNoiseWeights& weights) {
+  AngleNoise out;
+  if (weights.empty) return out;
+  const double sigma = g < stream.rate_noise.size() ? stream.rate_noise[g] : 0.0;
+  const double q = g < stream.bias_walk.size() ? stream.bias_walk[g] * stream.bias_walk[g] : 0.0;
+  const double dt = weights.dt;
+  const auto N = static_cast<double>(weights.rows);
+  out.white = sigma * sigma * dt * dt * N;
+  out.windows = sigma * sigma * dt * dt * (weights.noise2 - N);
+  out.walk = q * dt * dt * dt * weights.walk2;
+  return out;
+}
+
+AngleNoise angleVariance(const GyroStream& stream, int g, long from, long to) {
+  return angleVariance(stream, g, angleNoiseWeights(stream, from, to));
 }
 
 AngleNoise angleNoise(const GyroStream& stream, int g, long row) {

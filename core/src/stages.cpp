@@ -602,10 +602,12 @@ std::vector<Eigen::VectorXd> touchRateNoise(const std::vector<Touch>& touches, c
     const long from = std::clamp(previous, 0L, rows - 1), to = std::clamp(centre, 0L, rows - 1);
     const double span = std::abs(gyro.t_s[to] - gyro.t_s[std::clamp(gyro.zero_index, 0L, rows - 1)]);
     out[i].resize(gyros);
+    std::optional<AngleNoiseWeights> weights;  // the same for every gyro: one pass over the rows
     for (int g = 0; g < gyros; ++g) {
       double bias2 = gyro.rate_noise[g] * gyro.rate_noise[g] * dN / (N * N);
       if (g < gyro.bias_walk.size() && gyro.bias_walk[g] > 0 && span > 0) {
-        bias2 += angleVariance(gyro, g, from, to).walk / (span * span);
+        if (!weights) weights = angleNoiseWeights(gyro, from, to);
+        bias2 += angleVariance(gyro, g, *weights).walk / (span * span);
       }
       out[i][g] = bias2;
     }

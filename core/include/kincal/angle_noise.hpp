@@ -45,6 +45,20 @@ AngleNoise angleNoise(const GyroStream& stream, int g, long row);
 /// s.zero_index, r) over the span's duration squared.
 AngleNoise angleVariance(const GyroStream& stream, int g, long from, long to);
 
+/// What angleVariance computes from the rows and the bias windows alone, the same for every gyro
+/// of the stream (one pass over the rows): the gyros' variances between `from` and `to` follow
+/// from it by angleVariance(stream, g, weights), with the same bits as angleVariance(stream, g,
+/// from, to). Throws std::out_of_range for a row outside the stream.
+struct AngleNoiseWeights {
+  bool empty = true;     ///< no rows between, or no time: every part 0
+  long rows = 0;         ///< N, the rows of the integral
+  double dt = 0.0;       ///< its mean sample spacing (s)
+  double noise2 = 0.0;   ///< Σ of the squared white-noise weights over the rows
+  double walk2 = 0.0;    ///< Σ of the squared walk-step weights
+};
+AngleNoiseWeights angleNoiseWeights(const GyroStream& stream, long from, long to);
+AngleNoise angleVariance(const GyroStream& stream, int g, const AngleNoiseWeights& weights);
+
 /// The bias walk of each gyro (rad/s/√s) from the means of its still windows: the spread of
 /// consecutive means beyond their own noise, q = max(0, Σ (d_k² − σ²/n_k − σ²/n_k+1)) / Σ Δc_k,
 /// walk = √q. `means` holds one row per window (rad/s) and `noise` each gyro's σ per sample;

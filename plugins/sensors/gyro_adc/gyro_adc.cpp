@@ -476,9 +476,10 @@ class GyroAdc final : public SensorPlugin {
     MountSolver mount_solver(chain, model.gyros, sname + ": mount model of " + model.name);
     auto stillTolerance = [&](const Eigen::VectorXd& posture, Eigen::Index a, Eigen::Index b) {
       Eigen::VectorXd var = Eigen::VectorXd::Zero(model.dof());
+      const AngleNoiseWeights weights = angleNoiseWeights(stream, static_cast<long>(a), static_cast<long>(b - 1));
       for (std::size_t g = 0; g < ng; ++g) {
         const auto gi = static_cast<Eigen::Index>(g);
-        const double v = angleVariance(stream, static_cast<int>(g), static_cast<long>(a), static_cast<long>(b - 1)).total();
+        const double v = angleVariance(stream, static_cast<int>(g), weights).total();
         if (!(v > 0)) continue;
         const Eigen::VectorXd unit = Eigen::VectorXd::Unit(static_cast<Eigen::Index>(ng), gi);
         try {
