@@ -22,6 +22,14 @@ TEST_CASE("write and read back a result tree") {
   m << 1, 2, 3, 4, 5, 6;
   root.groups["g"].datasets["m"] = ResultValue::matrix(m, "mm");
   root.groups["g"].datasets["names"] = ResultValue::stringList({"a", "bé"});
+  // More strings than the writer's conversion buffer holds (8192): written in strips.
+  std::vector<std::string> many;
+  for (int i = 0; i < 20000; ++i) {
+    std::string item(1, 's');
+    item.append(std::to_string(i * 7919 % 20011)).append(static_cast<std::size_t>(i % 37), 'x');
+    many.push_back(item);
+  }
+  root.groups["g"].datasets["many"] = ResultValue::stringList(many);
   root.groups["g"].attributes["v"] = ResultValue::vector3(Eigen::Vector3d(1, 2, 3), "mm");
   writeResultFile(path, root, false);
   CHECK(!fs::exists(path + ".tmp"));
@@ -30,6 +38,7 @@ TEST_CASE("write and read back a result tree") {
   CHECK(back.dataset("/g/m")->asMatrix() == m);
   CHECK(back.dataset("/g/m")->units == "mm");
   CHECK(back.dataset("/g/names")->strings == std::vector<std::string>{"a", "bé"});
+  CHECK(back.dataset("/g/many")->strings == many);
   CHECK(back.attribute("/", "config")->strings.front() == "{\"ünïcode\": 1}");
   CHECK(back.attribute("/", "n")->kind == ResultValue::Kind::kInteger);
   CHECK(compareResults(back, root, {}).empty());

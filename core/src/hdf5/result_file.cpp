@@ -114,6 +114,8 @@ class Handle {
 /// Errors name the file and the object.
 struct Context {
   std::string file;
+  /// The datasets' transfer list: H5P_DEFAULT, or resultImage's (a small type-conversion buffer).
+  hid_t dxpl = H5P_DEFAULT;
   /// `file: cause: object: what (HDF5: stack)`, the cause left out when the stack names none.
   [[noreturn]] void fail(const std::string& object, const std::string& what) const {
     const Hdf5Failure f = hdf5Failure();
@@ -202,7 +204,7 @@ void writeGroup(const Context& c, hid_t g, const std::string& path, const Result
           writeAttribute(c, d.get(), object, "units", ResultValue::text(value.units.empty() ? "1" : value.units));
           return d;
         },
-        [](hid_t d, hid_t mem, const void* buffer) { return H5Dwrite(d, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer); });
+        [&c](hid_t d, hid_t mem, const void* buffer) { return H5Dwrite(d, mem, H5S_ALL, H5S_ALL, c.dxpl, buffer); });
   }
   for (const auto& [name, sub] : group.groups) {
     const std::string object = path + "/" + name;
@@ -395,7 +397,13 @@ namespace hdf5 {
 /// datasets, groups, then the file, then its property list) on every path, exceptions included.
 std::vector<char> resultImage(const std::string& path, const ResultGroup& root) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  const Context c{path};
+  const Context plain{path};
+  // The variable-length strings are converted through a buffer that HDF5 allocates and zeroes at
+  // every write, 1 MiB by default: 64 KiB holds 8192 of them (longer lists are written in strips;
+  // the file's bytes are the same).
+  const Handle dxpl(plain.check(H5Pcreate(H5P_DATASET_XFER), "/", "cannot create a transfer list"), H5Pclose);
+  plain.check(H5Pset_buffer(dxpl.get(), std::size_t{1} << 16, nullptr, nullptr), "/", "cannot size the conversion buffer", 0);
+  const Context c{path, dxpl.get()};
   const Handle fapl(c.check(H5Pcreate(H5P_FILE_ACCESS), "/", "cannot create a file access list"), H5Pclose);
   c.check(H5Pset_fapl_core(fapl.get(), 1 << 20, 0), "/", "cannot select the in-memory driver", 0);
   c.check(H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG), "/", "cannot set the close degree", 0);
