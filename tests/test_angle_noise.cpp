@@ -143,7 +143,7 @@ TEST_CASE("the rows' weights, computed once, give every gyro the variances of it
   s.bias_walk = Eigen::Vector2d(0.002, 0.0005);
   for (const auto& [from, to] : std::vector<std::pair<long, long>>{{1000, 1400}, {2900, 600}, {0, 2999}}) {
     const AngleNoiseWeights w = angleNoiseWeights(s, from, to);
-    CHECK_FALSE(w.empty);
+    CHECK_FALSE(w.empty());
     CHECK(w.rows == std::labs(to - from));
     for (int g = 0; g < 2; ++g) {
       const AngleNoise once = angleVariance(s, g, w), own = angleVariance(s, g, from, to);
@@ -155,7 +155,7 @@ TEST_CASE("the rows' weights, computed once, give every gyro the variances of it
     CHECK(angleVariance(s, 1, w).walk == relative(angleVariance(s, 0, w).walk * 0.0625, 1e-12));
     CHECK(angleVariance(s, 1, w).white == relative(angleVariance(s, 0, w).white * (0.011 * 0.011) / (0.003 * 0.003), 1e-12));
   }
-  CHECK(angleNoiseWeights(s, 700, 700).empty);
+  CHECK(angleNoiseWeights(s, 700, 700).empty());
   CHECK(angleVariance(s, 1, angleNoiseWeights(s, 700, 700)).total() == 0.0);
   CHECK_THROWS_AS(angleNoiseWeights(s, -1, 10), std::out_of_range);
 }

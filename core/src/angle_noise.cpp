@@ -75,7 +75,6 @@ AngleNoiseWeights angleNoiseWeights(const GyroStream& stream, long from, long to
       walk2 += a * a;
     }
   }
-  out.empty = false;
   out.rows = N;
   out.dt = dt;
   out.noise2 = noise2;
@@ -85,7 +84,7 @@ AngleNoiseWeights angleNoiseWeights(const GyroStream& stream, long from, long to
 
 AngleNoise angleVariance(const GyroStream& stream, int g, const AngleNoiseWeights& weights) {
   AngleNoise out;
-  if (weights.empty) return out;
+  if (weights.empty()) return out;
   const double sigma = g < stream.rate_noise.size() ? stream.rate_noise[g] : 0.0;
   const double q = g < stream.bias_walk.size() ? stream.bias_walk[g] * stream.bias_walk[g] : 0.0;
   const double dt = weights.dt;

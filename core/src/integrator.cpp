@@ -980,19 +980,19 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
     for (Eigen::Index i = 0; i < n; ++i) omega_true(i, g) = (stream.omega(i, g) - b) / e1;
   }
   const Eigen::Index z = stream.zero_index;
-  // The rows integrated: lo..hi (all, or those the request names with the zero row).
-  Eigen::Index lo = 0, hi = n - 1;
-  if (!scope.every_row) {
-    lo = hi = z;
-    for (const auto& [first, last] : request.windows) {
-      lo = std::min<Eigen::Index>(lo, first);
-      hi = std::max<Eigen::Index>(hi, last - 1);
-    }
-    for (const long row : request.rows) {
-      lo = std::min<Eigen::Index>(lo, row);
-      hi = std::max<Eigen::Index>(hi, row);
-    }
+  // The rows the request names, with the zero row: first_named..last_named. The sensitivity pass
+  // goes that far each way (a row's sensitivity depends only on the steps before it).
+  Eigen::Index first_named = z, last_named = z;
+  for (const auto& [first, last] : request.windows) {
+    first_named = std::min<Eigen::Index>(first_named, first);
+    last_named = std::max<Eigen::Index>(last_named, last - 1);
   }
+  for (const long row : request.rows) {
+    first_named = std::min<Eigen::Index>(first_named, row);
+    last_named = std::max<Eigen::Index>(last_named, row);
+  }
+  // The rows integrated: lo..hi (all, or the named ones).
+  const Eigen::Index lo = scope.every_row ? 0 : first_named, hi = scope.every_row ? n - 1 : last_named;
   const Eigen::Index ahead = hi - z + 1, behind = z - lo + 1;  // rows z..hi, and z..lo backwards
   constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
   IntegrationResult result;
@@ -1097,23 +1097,13 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
     }
   };
 
-  // Each direction stops after the farthest row it must record: a row's sensitivity depends only
-  // on the steps before it, so the rows recorded are those of a pass to the stream's ends.
-  Eigen::Index last_forward = z, last_backward = z;
-  for (const auto& [first, last] : request.windows) {
-    last_forward = std::max<Eigen::Index>(last_forward, last - 1);
-    last_backward = std::min<Eigen::Index>(last_backward, first);
-  }
-  for (const long row : request.rows) {
-    last_forward = std::max<Eigen::Index>(last_forward, row);
-    last_backward = std::min<Eigen::Index>(last_backward, row);
-  }
-  // q' = q + h (fa + fb) of row i, as the mount solver's step makes it.
+  // q' = q + h (fa + fb) of row i, as the mount solver's step makes it, into the result and q_row.
   auto storeAngles = [&](Eigen::Index i, const std::vector<double>& q, const std::vector<double>& fa,
                          const std::vector<double>& fb, double h) {
     for (int k = 0; k < dof; ++k) {
       const auto kk = static_cast<std::size_t>(k);
-      result.q(i, k) = q[kk] + h * (fa[kk] + fb[kk]);
+      q_row[kk] = q[kk] + h * (fa[kk] + fb[kk]);
+      result.q(i, k) = q_row[kk];
     }
   };
   // The pass. `own_angles`: the angles are this pass's, q' of each step from its own rates (the
@@ -1131,7 +1121,7 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
       S = S_zero;
       F0 = F_zero;
       f0 = f_zero;
-      const Eigen::Index end = direction > 0 ? last_forward + 1 : last_backward - 1;
+      const Eigen::Index end = direction > 0 ? last_named + 1 : first_named - 1;
       for (Eigen::Index i = z + direction; i != end; i += direction) {
         const Eigen::Index prev = i - direction;
         const double dt = stream.t_s[i] - stream.t_s[prev];
@@ -1162,7 +1152,6 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
           for (std::size_t k = 0; k < dp; ++k) S[k] += h * (F0[k] + F2[k]);
         }
         if (sens.ill) return false;
-        if (own_angles) loadRow(i, q_row, false);
         record(i);
         if (!quiet && i + direction != end) sens.evaluate(q_row.data(), om.data(), S.data(), f0.data(), F0.data());
       }
@@ -1171,7 +1160,7 @@ IntegrationResult PostureIntegrator::integrate(const GyroStream& stream, const S
   };
   // A pass that needs neither the angles of every row nor their condition estimates integrates the
   // angles itself (the fixed-size blocked kernel evaluates the rates at the solver's postures
-  // anyway): a pass less per calibration iteration. Where a posture fails the solver's bound, the
+  // anyway): no mount-solver pass before it. Where a posture fails the solver's bound, the
   // solver makes the angles (its QR there, or its rank error) and the pass is made again on them.
   const bool own_angles = sens.blocked && !scope.every_row && !scope.condition;
   sens.check_condition = own_angles;

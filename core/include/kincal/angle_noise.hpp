@@ -50,11 +50,11 @@ AngleNoise angleVariance(const GyroStream& stream, int g, long from, long to);
 /// from it by angleVariance(stream, g, weights), with the same bits as angleVariance(stream, g,
 /// from, to). Throws std::out_of_range for a row outside the stream.
 struct AngleNoiseWeights {
-  bool empty = true;     ///< no rows between, or no time: every part 0
-  long rows = 0;         ///< N, the rows of the integral
+  long rows = 0;         ///< N, the rows of the integral (0: no rows between, or no time)
   double dt = 0.0;       ///< its mean sample spacing (s)
   double noise2 = 0.0;   ///< Σ of the squared white-noise weights over the rows
   double walk2 = 0.0;    ///< Σ of the squared walk-step weights
+  bool empty() const { return rows == 0; }  ///< every part 0
 };
 AngleNoiseWeights angleNoiseWeights(const GyroStream& stream, long from, long to);
 AngleNoise angleVariance(const GyroStream& stream, int g, const AngleNoiseWeights& weights);

@@ -107,7 +107,7 @@ struct IntegrationScope {
   /// Both false, with sensitivities (calibrate's passes, the error at the ball, the touch
   /// validation) and a model whose mount matrix is block triangular with blocks of 1 or 2 (every
   /// shipped one): the sensitivity pass integrates the angles itself, the mount solver's scheme with
-  /// its own rates at the same postures, instead of after the solver (a third fewer solves). Its
+  /// its own rates at the same postures, instead of after a pass of the solver (half the solves). Its
   /// rates round differently from the solver's: the angles agree to ~1e-16 rad (test_integrator:
   /// 5.6e-17 over 700 rows). Where a posture fails the solver's condition bound the solver makes the
   /// angles after all (its QR there, or its rank error), with their bits.

@@ -7,10 +7,8 @@ namespace kincal::lvm {
 void TableParser::runLvm() {
   Line line;
   while (reader_.next(line)) {
-    // The rows of a recording first: a line that starts with a digit or a minus is a data row here.
-    if (state_ == State::kData && !line.text.empty() &&
-        (static_cast<unsigned char>(line.text[0] - '0') < 10 || line.text[0] == '-') &&
-        plainDataRow(line)) {
+    // The rows of a recording first: a row of plain decimals in one pass.
+    if (state_ == State::kData && plainDataRow(line)) {
       previous_blank_ = false;
       continue;
     }
